@@ -1,0 +1,36 @@
+# LiMoE-cpp: top-level build. Folders are libraries; dependencies point one way:
+# ops <- limoe <- backbones <- stages <- tools.
+cmake_minimum_required(VERSION 3.20)
+project(limoe VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(LIMOE_BUILD_TESTS "Build the test suite" ON)
+option(LIMOE_WERROR "Treat warnings in our own code as errors" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(LimoeCompilerSettings)
+include(LimoeDependencies)
+
+# Where the real sample scans live (../shared/fixtures beside the project).
+get_filename_component(LIMOE_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/fixtures" ABSOLUTE)
+set(LIMOE_FIXTURES_DIR "${LIMOE_FIXTURES_DIR}" CACHE PATH "Folder of the real sample scans")
+
+add_subdirectory(ops)
+add_subdirectory(limoe)
+add_subdirectory(backbones)
+add_subdirectory(stages)
+add_subdirectory(tools)
+add_subdirectory(bench)
+
+if(LIMOE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,1 @@
+# backbones: nothing built yet (see the issue that owns this folder).

@@ -1,0 +1,1 @@
+# bench: benchmark drivers are subcommands of limoe_train (see tools/); this folder holds extra ones.

@@ -1,0 +1,27 @@
+# limoe_core: data model, readers, synthetic world, geometry, metrics, config and I/O.
+# Explicit source lists per area; each area is owned by one piece of work, edit only your block.
+set(LIMOE_CORE_SOURCES)
+
+# --- data model, splits, metrics, progress (foundation) ---
+list(APPEND LIMOE_CORE_SOURCES
+  data/scan.cc
+  io/runtime.cc
+)
+
+# --- readers and label maps ---
+list(APPEND LIMOE_CORE_SOURCES
+)
+
+# --- synthetic world ---
+list(APPEND LIMOE_CORE_SOURCES
+)
+
+add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})
+target_include_directories(limoe_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(limoe_core PUBLIC limoe_ops torch ${OpenCV_LIBS} nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads)
+target_compile_definitions(limoe_core PUBLIC LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PRIVATE LIMOE_VERSION_STRING="${PROJECT_VERSION}")
+target_link_libraries(limoe_core PRIVATE ${CMAKE_DL_LIBS})
+limoe_warnings(limoe_core)

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Configures and builds LiMoE-cpp into ./build (Release, Ninja, ccache). Not for: installing packages.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR=${BUILD_DIR:-build}
+JOBS=${JOBS:-$(nproc)}
+export CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
+export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-5G}
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=/usr/bin/python3 "$@"
+cmake --build "$BUILD_DIR" -j "$JOBS"

@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Sets everything up (packages, build) and runs the main job: limoe_train demo.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install_deps.sh
+bash scripts/build.sh
+exec "${BUILD_DIR:-build}/tools/limoe_train" demo --out "${DEMO_OUT:-demo_out}" "$@"

@@ -1,0 +1,1 @@
+# stages: nothing built yet (see the issue that owns this folder).

@@ -1,0 +1,15 @@
+# limoe_tests: data model, readers, synthetic world, metrics, splits, config.
+# Edit only your block of the source list.
+set(LIMOE_TEST_SOURCES)
+# --- foundation ---
+list(APPEND LIMOE_TEST_SOURCES
+  data/test_scan.cc
+)
+# --- readers ---
+list(APPEND LIMOE_TEST_SOURCES
+)
+# --- synthetic world ---
+list(APPEND LIMOE_TEST_SOURCES
+)
+limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
+target_link_libraries(limoe_tests PRIVATE limoe_core)

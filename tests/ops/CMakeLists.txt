@@ -1,0 +1,1 @@
+# ops_tests: added by the ops work.

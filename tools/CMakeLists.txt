@@ -1,0 +1,11 @@
+# limoe_train: the one binary (CLI11 subcommands). Each subcommand lives in its own command_*.cc.
+add_executable(limoe_train
+  limoe_train.cpp
+  command_info.cc
+)
+# --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,
+# so its TORCH_LIBRARY registration runs (see TOOLCHAIN.md pitfall 4).
+target_link_libraries(limoe_train PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed
+  limoe_core CLI11::CLI11)
+limoe_warnings(limoe_train)
+install(TARGETS limoe_train RUNTIME DESTINATION bin)

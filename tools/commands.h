@@ -1,0 +1,22 @@
+// The subcommands of limoe_train: each command_*.cc registers one (or a few related) on the app.
+// Not for: the work itself, which lives in limoe/, backbones/ and stages/; commands only parse
+// arguments, call the library and print.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace limoe::tools {
+
+// Options every subcommand shares.
+// A subcommand's parse callback only stores its work in `action`; main() runs it after the
+// process-wide setup (threads), so that every command runs under the same runtime.
+struct GlobalOptions {
+  int threads = 0;  // <= 0: all cores
+  std::function<void()> action;
+};
+
+void register_info_commands(CLI::App& app, GlobalOptions& global);   // version info
+
+}  // namespace limoe::tools
