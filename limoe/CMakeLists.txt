@@ -5,7 +5,11 @@ set(LIMOE_CORE_SOURCES)
 # --- data model, splits, metrics, progress (foundation) ---
 list(APPEND LIMOE_CORE_SOURCES
   data/scan.cc
+  data/splits.cc
+  io/atomic_file.cc
+  io/progress.cc
   io/runtime.cc
+  metrics/confusion.cc
 )
 
 # --- readers and label maps ---

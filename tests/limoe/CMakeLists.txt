@@ -4,6 +4,9 @@ set(LIMOE_TEST_SOURCES)
 # --- foundation ---
 list(APPEND LIMOE_TEST_SOURCES
   data/test_scan.cc
+  data/test_splits.cc
+  io/test_io.cc
+  metrics/test_confusion.cc
 )
 # --- readers ---
 list(APPEND LIMOE_TEST_SOURCES
