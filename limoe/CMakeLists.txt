@@ -9,6 +9,7 @@ list(APPEND LIMOE_CORE_SOURCES
   io/atomic_file.cc
   io/progress.cc
   io/runtime.cc
+  config/config.cc
   metrics/confusion.cc
 )
 

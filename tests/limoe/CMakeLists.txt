@@ -5,6 +5,7 @@ set(LIMOE_TEST_SOURCES)
 list(APPEND LIMOE_TEST_SOURCES
   data/test_scan.cc
   data/test_splits.cc
+  config/test_config.cc
   io/test_io.cc
   metrics/test_confusion.cc
 )

@@ -1,0 +1,153 @@
+// Config composition and strict reading.
+#include "limoe/config/config.h"
+
+#include <filesystem>
+#include <stdexcept>
+
+#include "limoe/io/atomic_file.h"
+
+namespace limoe::config {
+namespace {
+
+namespace fs = std::filesystem;
+
+Json parse_file(const std::string& path) {
+  const std::string text = io::read_file(path);
+  try {
+    return Json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    // e.byte is the offset; turn it into a line number for humans.
+    size_t line = 1;
+    for (size_t i = 0; i < std::min<size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
+    throw std::runtime_error(path + ": invalid JSON near line " + std::to_string(line) + ": " + e.what());
+  }
+}
+
+Json load_recursive(const fs::path& path, std::vector<std::string>& stack) {
+  const std::string canon = fs::weakly_canonical(path).string();
+  for (const auto& s : stack)
+    if (s == canon) throw std::runtime_error(canon + ": \"_base_\" cycle (" + stack.front() + " -> ... -> " + canon + ")");
+  if (!fs::exists(path)) {
+    const std::string from = stack.empty() ? "" : " (a \"_base_\" of " + stack.back() + ")";
+    throw std::runtime_error(path.string() + ": config file not found" + from);
+  }
+  stack.push_back(canon);
+  Json self = parse_file(path.string());
+  if (!self.is_object()) throw std::runtime_error(path.string() + ": a config must be a JSON object");
+  Json merged = Json::object();
+  if (self.contains("_base_")) {
+    Json bases = self["_base_"];
+    if (bases.is_string()) bases = Json::array({bases});
+    if (!bases.is_array()) throw std::runtime_error(path.string() + ": \"_base_\" must be a string or a list of strings");
+    for (const auto& b : bases) {
+      if (!b.is_string()) throw std::runtime_error(path.string() + ": \"_base_\" entries must be strings");
+      fs::path base_path = path.parent_path() / b.get<std::string>();
+      merge_into(merged, load_recursive(base_path, stack));
+    }
+    self.erase("_base_");
+  }
+  merge_into(merged, self);
+  stack.pop_back();
+  return merged;
+}
+
+void strip_delete_markers(Json& j) {
+  if (!j.is_object()) return;
+  j.erase("_delete_");
+  for (auto& [k, v] : j.items()) strip_delete_markers(v);
+}
+
+}  // namespace
+
+void merge_into(Json& base, const Json& top) {
+  if (!top.is_object() || !base.is_object() || (top.contains("_delete_") && top["_delete_"] == true)) {
+    base = top;
+    strip_delete_markers(base);
+    return;
+  }
+  for (auto it = top.begin(); it != top.end(); ++it) {
+    if (base.contains(it.key()) && base[it.key()].is_object() && it.value().is_object())
+      merge_into(base[it.key()], it.value());
+    else {
+      base[it.key()] = it.value();
+      strip_delete_markers(base[it.key()]);
+    }
+  }
+}
+
+Json load_config(const std::string& path) {
+  std::vector<std::string> stack;
+  return load_recursive(fs::path(path), stack);
+}
+
+void apply_override(Json& cfg, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw std::invalid_argument("--set " + assignment + ": expected key.path=value");
+  const std::string key = assignment.substr(0, eq), text = assignment.substr(eq + 1);
+  Json value;
+  try {
+    value = Json::parse(text);
+  } catch (const nlohmann::json::parse_error&) {
+    value = text;
+  }
+  Json* node = &cfg;
+  size_t start = 0;
+  while (true) {
+    const auto dot = key.find('.', start);
+    const std::string part = key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (part.empty()) throw std::invalid_argument("--set " + assignment + ": empty key in path");
+    if (!node->is_object()) throw std::invalid_argument("--set " + assignment + ": '" + key.substr(0, start ? start - 1 : 0) + "' is not an object");
+    if (dot == std::string::npos) {
+      (*node)[part] = value;
+      return;
+    }
+    node = &(*node)[part];
+    if (node->is_null()) *node = Json::object();
+    start = dot + 1;
+  }
+}
+
+Json resolve_config(const std::string& path, const std::vector<std::string>& overrides) {
+  Json cfg = load_config(path);
+  for (const auto& o : overrides) apply_override(cfg, o);
+  return cfg;
+}
+
+ConfigObject::ConfigObject(const Json& obj, std::string path, std::string source)
+    : obj_(&obj), path_(std::move(path)), source_(std::move(source)) {
+  if (!obj.is_object())
+    throw std::runtime_error(source_ + ": " + (path_.empty() ? std::string("<root>") : path_) +
+                             ": expected an object, got " + obj.type_name());
+}
+
+bool ConfigObject::has(const std::string& key) const { return obj_->contains(key); }
+
+const Json& ConfigObject::at(const std::string& key) {
+  mark(key);
+  if (!has(key)) fail(key, "missing required key");
+  return (*obj_)[key];
+}
+
+ConfigObject ConfigObject::object(const std::string& key) {
+  const Json& v = at(key);
+  if (!v.is_object()) fail(key, std::string("expected an object, got ") + v.type_name());
+  return ConfigObject(v, key_path(key), source_);
+}
+
+const Json& ConfigObject::raw(const std::string& key) { return at(key); }
+
+void ConfigObject::fail(const std::string& key, const std::string& problem) const {
+  throw std::runtime_error(source_ + ": " + key_path(key) + ": " + problem);
+}
+
+void ConfigObject::finish() const {
+  for (auto it = obj_->begin(); it != obj_->end(); ++it) {
+    if (read_.count(it.key())) continue;
+    std::string known;
+    for (const auto& k : read_) known += (known.empty() ? "" : ", ") + k;
+    fail(it.key(), "unknown key (known here: " + (known.empty() ? std::string("none") : known) + ")");
+  }
+}
+
+}  // namespace limoe::config

@@ -1,0 +1,90 @@
+// JSON configs: "_base_" composition, --set overrides, and strict typed reading that rejects
+// unknown keys naming their JSON path. Not for: the meaning of any field (each stage's typed
+// config struct reads exactly the fields it uses).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace limoe::config {
+
+using Json = nlohmann::json;
+
+// Loads `path`, resolving "_base_" (a string or a list of paths relative to the file) depth-first:
+// bases merge in list order, then the file's own keys on top. Objects merge key by key; any other
+// value (arrays included) replaces. An object holding "_delete_": true replaces instead of merging.
+// Cycles, missing files and JSON syntax errors throw naming the file (and line for syntax errors).
+Json load_config(const std::string& path);
+
+// Applies "a.b.c=value" on top of cfg. The value is parsed as JSON when it parses ("3", "true",
+// "[1,2]", "\"x\""), else taken as a string. Intermediate objects are created as needed.
+void apply_override(Json& cfg, const std::string& assignment);
+
+// load_config + every override in order: the precedence is base files < the file < --set.
+Json resolve_config(const std::string& path, const std::vector<std::string>& overrides);
+
+// Deep merge of `top` onto `base` (the rule of load_config).
+void merge_into(Json& base, const Json& top);
+
+// Strict reader over one JSON object: every key read is marked; finish() throws for the rest.
+// Errors read "<source>: <json.path>: <problem>".
+class ConfigObject {
+ public:
+  ConfigObject(const Json& obj, std::string path, std::string source);
+
+  bool has(const std::string& key) const;
+  template <typename T>
+  T get(const std::string& key, const T& fallback) {
+    if (!has(key)) {
+      mark(key);
+      return fallback;
+    }
+    return require<T>(key);
+  }
+  template <typename T>
+  T require(const std::string& key) {
+    const Json& v = at(key);
+    try {
+      return v.get<T>();
+    } catch (const nlohmann::json::exception&) {
+      fail(key, "expected " + type_name<T>() + ", got " + std::string(v.type_name()) + " " + v.dump());
+    }
+  }
+  // A nested object (must be an object). The child shares nothing: call finish() on it too.
+  ConfigObject object(const std::string& key);
+  // The raw value (marked as read), e.g. to hand a sub-tree to another reader.
+  const Json& raw(const std::string& key);
+  // Throws when a key was never read ("unknown key"), listing the known ones.
+  void finish() const;
+
+  [[noreturn]] void fail(const std::string& key, const std::string& problem) const;
+  const std::string& path() const { return path_; }
+  const std::string& source() const { return source_; }
+  std::string key_path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+
+ private:
+  const Json& at(const std::string& key);
+  void mark(const std::string& key) { read_.insert(key); }
+  template <typename T>
+  static std::string type_name();
+
+  const Json* obj_;
+  std::string path_;
+  std::string source_;
+  std::set<std::string> read_;
+};
+
+template <typename T>
+std::string ConfigObject::type_name() {
+  if constexpr (std::is_same_v<T, bool>) return "a boolean";
+  else if constexpr (std::is_integral_v<T>) return "an integer";
+  else if constexpr (std::is_floating_point_v<T>) return "a number";
+  else if constexpr (std::is_same_v<T, std::string>) return "a string";
+  else return "a value of another type";
+}
+
+}  // namespace limoe::config
