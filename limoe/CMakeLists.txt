@@ -10,6 +10,7 @@ list(APPEND LIMOE_CORE_SOURCES
   io/progress.cc
   io/runtime.cc
   config/config.cc
+  geometry/camera_projection.cc
   metrics/confusion.cc
 )
 

@@ -6,6 +6,7 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_scan.cc
   data/test_splits.cc
   config/test_config.cc
+  geometry/test_camera_projection.cc
   io/test_io.cc
   metrics/test_confusion.cc
 )
