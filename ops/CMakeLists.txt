@@ -1,8 +1,34 @@
 # liblimoe_ops: the torch.ops.limoe.* kernels (shared, so Python can torch.ops.load_library it).
 # Owner: ops issue. Explicit source list; kernels include <ATen/ATen.h> and <torch/library.h> only.
+# Layout (STYLE.md): <op>.cc = schema + dispatcher wrapper, cpu/ = CPU kernels, autograd/ =
+# Autograd kernels, hash/ = plain C++ coordinate hashing.
 add_library(limoe_ops SHARED
   version.cc
+  library.cc
+  voxelize.cc
+  range_project.cc
+  scatter_reduce.cc
+  segment_mean.cc
+  devoxelize.cc
+  hash/coord_hash.cc
+  hash/sort_keys.cc
+  cpu/checks.cc
+  cpu/scratch.cc
+  cpu/segments.cc
+  cpu/tile_gemm.cc
+  cpu/tile_gemm_avx2.cc
+  cpu/voxelize_kernel.cc
+  cpu/range_project_kernel.cc
+  cpu/scatter_reduce_kernel.cc
+  cpu/segment_mean_kernel.cc
+  cpu/devoxelize_kernel.cc
+  autograd/scatter_reduce_autograd.cc
+  autograd/segment_mean_autograd.cc
+  autograd/devoxelize_autograd.cc
 )
+# Only this TU is built for AVX2+FMA; it includes no torch header and runs only when the CPU
+# reports both features (cpu/tile_gemm.cc checks at load time).
+set_source_files_properties(cpu/tile_gemm_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 target_include_directories(limoe_ops PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)

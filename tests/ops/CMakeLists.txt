@@ -1,1 +1,9 @@
-# ops_tests: added by the ops work.
+# ops_tests: liblimoe_ops against independent references (slow loops, dense convolution, the
+# formulas of DESIGN.md §4-5), gradients vs central differences, determinism, errors.
+limoe_add_test_binary(ops_tests
+  test_registration.cc
+  test_voxelize.cc
+  test_range_project.cc
+  test_scatter.cc
+  test_devoxelize.cc
+)

@@ -1,0 +1,47 @@
+// The register-tile GEMM under sparse convolution: C rows += A rows x B where rows of A and C are
+// reached through pointers, so the gather and the scatter happen inside the GEMM. Not for: dense
+// matrix products (torch::mm is faster there) nor anything that needs torch (plain C++).
+#pragma once
+
+#include <cstdint>
+
+namespace limoe::ops::cpu {
+
+// B is handed to tile_fma() packed: columns cut into panels of kPanel<T> (one 64-byte cache line
+// per row of a panel), each panel stored as [kdim][kPanel] with zero padding after the last
+// column. A panel is then contiguous, so it stays in L1 whatever the row stride of the original
+// matrix (an unpacked 128-column float B maps every panel row to the same 8 cache sets).
+template <typename T>
+constexpr int64_t kPanel = 64 / static_cast<int64_t>(sizeof(T));
+
+template <typename T>
+constexpr int64_t packed_b_size(int64_t kdim, int64_t ncols) {
+  return (ncols + kPanel<T> - 1) / kPanel<T> * kPanel<T> * kdim;
+}
+
+// Packs B(p, j) = b[p * ldb + j] (p < kdim, j < ncols) into `packed` (packed_b_size elements).
+void pack_b(const float* b, int64_t ldb, int64_t kdim, int64_t ncols, float* packed);
+void pack_b(const double* b, int64_t ldb, int64_t kdim, int64_t ncols, double* packed);
+// Same for the transpose: B(p, j) = b[j * ldb + p].
+void pack_b_transposed(const float* b, int64_t ldb, int64_t kdim, int64_t ncols, float* packed);
+void pack_b_transposed(const double* b, int64_t ldb, int64_t kdim, int64_t ncols,
+                       double* packed);
+// Same for B whose rows are gathered: B(p, j) = b_rows[p][j].
+void pack_b_rows(const float* const* b_rows, int64_t kdim, int64_t ncols, float* packed);
+void pack_b_rows(const double* const* b_rows, int64_t kdim, int64_t ncols, double* packed);
+
+// For r < rows, j < ncols and p = 0, 1, ..., kdim-1 in this order:
+//   C(r, j) = fma(A(r, p), B(p, j), C(r, j)),
+// with A(r, p) = a_rows[r][p * a_step], B packed by pack_b*, C(r, j) = c_rows[r][j].
+// Every element is one fused multiply-add chain in ascending p, whatever the vector width or the
+// tile a row falls in, so results do not depend on how callers split rows across threads.
+// The C rows must not alias each other.
+void tile_fma(int64_t rows, const float* const* a_rows, int64_t a_step, const float* packed_b,
+              int64_t kdim, float* const* c_rows, int64_t ncols);
+void tile_fma(int64_t rows, const double* const* a_rows, int64_t a_step, const double* packed_b,
+              int64_t kdim, double* const* c_rows, int64_t ncols);
+
+// Which implementation tile_fma() uses on this CPU: "avx2" or "scalar".
+const char* tile_fma_isa();
+
+}  // namespace limoe::ops::cpu

@@ -1,0 +1,14 @@
+// Internal to tile_gemm*.cc: signatures of the per-ISA tile kernels. Not for: other callers (use
+// tile_gemm.h).
+#pragma once
+
+#include <cstdint>
+
+namespace limoe::ops::cpu::detail {
+
+void tile_fma_avx2(int64_t rows, const float* const* a_rows, int64_t a_step,
+                   const float* packed_b, int64_t kdim, float* const* c_rows, int64_t ncols);
+void tile_fma_avx2(int64_t rows, const double* const* a_rows, int64_t a_step,
+                   const double* packed_b, int64_t kdim, double* const* c_rows, int64_t ncols);
+
+}  // namespace limoe::ops::cpu::detail

@@ -1,0 +1,10 @@
+// Umbrella header: every public op of liblimoe_ops (torch.ops.limoe.*) and library_version().
+// Not for: the kernels (ops/cpu/, ops/autograd/) or the hash table (ops/hash/).
+#pragma once
+
+#include "ops/devoxelize.h"
+#include "ops/range_project.h"
+#include "ops/scatter_reduce.h"
+#include "ops/segment_mean.h"
+#include "ops/version.h"
+#include "ops/voxelize.h"

@@ -1,0 +1,90 @@
+// Helpers for the ops tests: central-difference gradient checks in double, thread-count
+// determinism runs and error-message matching. Not for: references of particular ops (each test
+// file writes its own from the maths).
+#pragma once
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace limoe::test {
+
+// Runs fn with `threads` ATen threads and restores the previous count.
+template <typename Fn>
+auto with_threads(int threads, Fn&& fn) {
+  const int before = at::get_num_threads();
+  at::set_num_threads(threads);
+  struct Restore {
+    int n;
+    ~Restore() { at::set_num_threads(n); }
+  } restore{before};
+  return fn();
+}
+
+// True when a and b have the same shape, dtype and bytes.
+inline bool bit_identical(const at::Tensor& a, const at::Tensor& b) {
+  if (a.defined() != b.defined()) return false;
+  if (!a.defined()) return true;
+  if (a.sizes() != b.sizes() || a.scalar_type() != b.scalar_type()) return false;
+  const at::Tensor ca = a.contiguous(), cb = b.contiguous();
+  return std::memcmp(ca.data_ptr(), cb.data_ptr(), ca.numel() * ca.element_size()) == 0;
+}
+
+// Largest |analytic - numeric| over the entries of inputs[which], relative to max(1, |numeric|),
+// for the scalar loss L = sum(f(inputs) * probe) with a fixed random probe: analytic from
+// autograd, numeric from central differences with step eps. Inputs must be double.
+inline double gradient_error(const std::function<at::Tensor(const std::vector<at::Tensor>&)>& f,
+                             std::vector<at::Tensor> inputs, size_t which, double eps = 1e-6) {
+  for (auto& t : inputs) t = t.detach().clone();
+  inputs[which].requires_grad_(true);
+  const at::Tensor out = f(inputs);
+  at::Tensor probe = at::randn(out.sizes(), out.options().requires_grad(false));
+  const at::Tensor loss = (out * probe).sum();
+  loss.backward();
+  const at::Tensor analytic = inputs[which].grad().contiguous();
+  at::Tensor x = inputs[which].detach().clone();
+  std::vector<at::Tensor> probe_inputs = inputs;
+  double worst = 0;
+  double* xp = x.data_ptr<double>();
+  const double* ap = analytic.data_ptr<double>();
+  auto eval = [&]() {
+    probe_inputs[which] = x;
+    return (f(probe_inputs).detach() * probe).sum().item<double>();
+  };
+  for (int64_t e = 0; e < x.numel(); ++e) {
+    const double keep = xp[e];
+    xp[e] = keep + eps;
+    const double up = eval();
+    xp[e] = keep - eps;
+    const double down = eval();
+    xp[e] = keep;
+    const double numeric = (up - down) / (2 * eps);
+    worst = std::max(worst, std::abs(ap[e] - numeric) / std::max(1.0, std::abs(numeric)));
+  }
+  return worst;
+}
+
+// Catch matcher: the exception message contains every given fragment.
+#define LIMOE_REQUIRE_THROWS_WITH_ALL(expr, ...)                                  \
+  do {                                                                            \
+    bool limoe_threw = false;                                                     \
+    try {                                                                         \
+      (void)(expr);                                                               \
+    } catch (const std::exception& e) {                                           \
+      limoe_threw = true;                                                         \
+      const std::string limoe_msg = e.what();                                     \
+      for (const char* limoe_frag : {__VA_ARGS__}) {                              \
+        INFO("message: " << limoe_msg.substr(0, 400));                            \
+        CHECK(limoe_msg.find(limoe_frag) != std::string::npos);                   \
+      }                                                                           \
+    }                                                                             \
+    CHECK(limoe_threw);                                                           \
+  } while (0)
+
+}  // namespace limoe::test
