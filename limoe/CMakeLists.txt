@@ -11,6 +11,8 @@ list(APPEND LIMOE_CORE_SOURCES
   io/runtime.cc
   config/config.cc
   geometry/camera_projection.cc
+  geometry/image_pairing.cc
+  geometry/superpixels.cc
   metrics/confusion.cc
 )
 

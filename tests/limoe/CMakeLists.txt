@@ -7,6 +7,8 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_splits.cc
   config/test_config.cc
   geometry/test_camera_projection.cc
+  geometry/test_image_pairing.cc
+  geometry/test_superpixels.cc
   io/test_io.cc
   metrics/test_confusion.cc
 )

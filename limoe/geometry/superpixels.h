@@ -1,0 +1,21 @@
+// SLIC superpixels of camera images (OpenCV ximgproc), the 2D segments of stage-1 pretraining.
+// Not for: pooling features over the segments (ops/segment_mean.h) or pairing points to pixels.
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+namespace limoe::geometry {
+
+struct SuperpixelOptions {
+  int num_segments = 150;   // target count (SLidR / LiMoE: 150)
+  double ruler = 10.0;      // SLIC compactness on Lab values (OpenCV's scale)
+  double blur_sigma = 3.0;  // Gaussian pre-smoothing, as the reference (skimage sigma = 3)
+  int iterations = 10;
+  int min_element_percent = 25;  // enforceLabelConnectivity: merge segments smaller than this % of the region
+};
+
+// image: [H, W, 3] uint8 RGB. Returns [H, W] int64 segment ids 0..S-1, consecutive, numbered in
+// raster order of their first pixel (deterministic). Throws on a bad shape or dtype.
+at::Tensor slic_superpixels(const at::Tensor& image, const SuperpixelOptions& options = {});
+
+}  // namespace limoe::geometry

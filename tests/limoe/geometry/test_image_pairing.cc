@@ -1,0 +1,70 @@
+// Stage-1 camera views: pairs land on the right resized pixels; flipping keeps them consistent.
+#include <ATen/ATen.h>
+
+#include <catch2/catch.hpp>
+
+#include "limoe/geometry/image_pairing.h"
+
+namespace {
+limoe::data::Scan scan_with_camera() {
+  limoe::data::Scan s;
+  s.source = "test-scan";
+  // Points straight ahead at depth 10 (x fwd): centre, 2 m left, 1 m up; and one behind.
+  s.points = at::tensor({10.0f, 0.0f, 0.0f, 0.0f, 10.0f, 2.0f, 0.0f, 0.0f, 10.0f, 0.0f, 1.0f, 0.0f, -4.0f, 0.0f, 0.0f, 0.0f})
+                 .reshape({4, 4});
+  limoe::data::Camera c;
+  c.name = "front";
+  c.width = 800;
+  c.height = 400;
+  c.intrinsics = {400, 0, 400, 0, 400, 200, 0, 0, 1};
+  c.lidar_to_cam = {0, -1, 0, 0, 0, 0, -1, 0, 1, 0, 0, 0, 0, 0, 0, 1};
+  // Left half of the image is class 1, right half class 2; colours alike.
+  c.image = at::zeros({400, 800, 3}, at::kByte);
+  c.image.slice(1, 0, 400).select(2, 0).fill_(200);
+  c.image.slice(1, 400, 800).select(2, 2).fill_(200);
+  c.class_mask = at::ones({400, 800}, at::kLong);
+  c.class_mask.slice(1, 400, 800).fill_(2);
+  s.cameras.push_back(c);
+  return s;
+}
+}  // namespace
+
+TEST_CASE("camera views rescale pairs to the network size", "[geometry][pairing]") {
+  auto scan = scan_with_camera();
+  limoe::geometry::PairingOptions o;  // 224 x 448
+  auto view = limoe::geometry::make_camera_view(scan, scan.cameras[0], o);
+  REQUIRE(view.image.sizes() == at::IntArrayRef({3, 224, 448}));
+  REQUIRE(view.superpixels.sizes() == at::IntArrayRef({224, 448}));
+  CHECK(view.num_superpixels > 10);
+  REQUIRE(at::equal(view.point_index, at::tensor({0, 1, 2}, at::kLong)));
+  // centre (400, 200) -> (224, 112); 2 m left at 10 m: u = 400 - 80 = 320 -> 179.2 -> 179
+  CHECK(view.cols[0].item<int64_t>() == 224);
+  CHECK(view.rows[0].item<int64_t>() == 112);
+  CHECK(view.cols[1].item<int64_t>() == 179);
+  CHECK(view.rows[2].item<int64_t>() == 89);   // 1 m up at 10 m: v = 160 -> 160 * 224 / 400 = 89.6
+  // the class under each pair: point 1 (u = 320 < 400) is on the left half
+  CHECK(view.class_mask[view.rows[1]][view.cols[1]].item<int64_t>() == 1);
+  // normalised image: red channel on the left = (200/255 - 0.485) / 0.229
+  CHECK(view.image[0][10][10].item<float>() == Approx((200.0f / 255.0f - 0.485f) / 0.229f).epsilon(1e-4));
+}
+
+TEST_CASE("flipping a camera view mirrors image, segments, mask and pairs together", "[geometry][pairing]") {
+  auto scan = scan_with_camera();
+  auto view = limoe::geometry::make_camera_view(scan, scan.cameras[0], {});
+  auto flipped = limoe::geometry::flip_horizontal(view);
+  for (int64_t i = 0; i < view.point_index.size(0); ++i) {
+    const int64_t r = view.rows[i].item<int64_t>(), c = view.cols[i].item<int64_t>();
+    const int64_t fc = flipped.cols[i].item<int64_t>();
+    CHECK(fc == 447 - c);
+    CHECK(flipped.superpixels[r][fc].item<int64_t>() == view.superpixels[r][c].item<int64_t>());
+    CHECK(flipped.class_mask[r][fc].item<int64_t>() == view.class_mask[r][c].item<int64_t>());
+    CHECK(flipped.image[1][r][fc].item<float>() == view.image[1][r][c].item<float>());
+  }
+}
+
+TEST_CASE("camera views need an image", "[geometry][pairing][errors]") {
+  auto scan = scan_with_camera();
+  scan.cameras[0].image = at::Tensor();
+  CHECK_THROWS_WITH(limoe::geometry::make_camera_view(scan, scan.cameras[0], {}),
+                    Catch::Contains("test-scan") && Catch::Contains("no image"));
+}
