@@ -18,7 +18,20 @@ list(APPEND LIMOE_CORE_SOURCES
 
 # --- readers and label maps ---
 list(APPEND LIMOE_CORE_SOURCES
+  data/camera_files.cc
+  data/file_bytes.cc
+  data/image_io.cc
+  data/kitti_calib.cc
+  data/kitti_reader.cc
+  data/label_map.cc
+  data/nuscenes_reader.cc
+  data/nuscenes_tables.cc
+  data/point_file.cc
+  data/rigid_transform.cc
+  data/ring_recovery.cc
 )
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/label_maps DESTINATION share/limoe/configs
+  FILES_MATCHING PATTERN "*.json")
 
 # --- synthetic world ---
 list(APPEND LIMOE_CORE_SOURCES

@@ -14,6 +14,11 @@ list(APPEND LIMOE_TEST_SOURCES
 )
 # --- readers ---
 list(APPEND LIMOE_TEST_SOURCES
+  data/reader_test_support.cc
+  data/test_bad_input.cc
+  data/test_kitti_reader.cc
+  data/test_label_map.cc
+  data/test_nuscenes_reader.cc
 )
 # --- synthetic world ---
 list(APPEND LIMOE_TEST_SOURCES

@@ -1,0 +1,143 @@
+// Image and mask I/O over OpenCV's codecs, plus a header-only size probe for PNG/JPEG.
+#include "limoe/data/image_io.h"
+
+#include <ATen/ATen.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+#include <vector>
+
+#include "limoe/data/file_bytes.h"
+
+namespace limoe::data {
+namespace {
+
+// Decoding from our own byte buffer (instead of cv::imread) lets a missing file and an
+// undecodable one give different messages.
+cv::Mat decode(const std::string& path, int flags, const std::string& what) {
+  const std::vector<uint8_t> bytes = read_file_bytes(path, what);
+  if (bytes.empty()) throw std::runtime_error(path + ": " + what + " is empty");
+  cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<uint8_t*>(bytes.data()));
+  cv::Mat img;
+  try {
+    img = cv::imdecode(buf, flags);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path + ": cannot decode " + what + ": " + e.what());
+  }
+  if (img.empty())
+    throw std::runtime_error(path + ": cannot decode " + what + " (corrupt or not a PNG/JPEG)");
+  return img;
+}
+
+uint32_t be32(const uint8_t* p) {
+  return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | uint32_t(p[3]);
+}
+
+void encode_and_write(const std::string& path, const cv::Mat& img) {
+  std::vector<uint8_t> out;
+  if (!cv::imencode(".png", img, out)) throw std::runtime_error(path + ": PNG encoding failed");
+  write_file_atomic(path, out.data(), out.size());
+}
+
+}  // namespace
+
+at::Tensor read_image_rgb(const std::string& path) {
+  const cv::Mat bgr = decode(path, cv::IMREAD_COLOR, "image");
+  if (bgr.type() != CV_8UC3) throw std::runtime_error(path + ": image did not decode to 8-bit colour");
+  at::Tensor out = at::empty({bgr.rows, bgr.cols, 3}, at::kByte);
+  cv::Mat rgb(bgr.rows, bgr.cols, CV_8UC3, out.data_ptr<uint8_t>());
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return out;
+}
+
+at::Tensor read_mask_png(const std::string& path) {
+  const cv::Mat m = decode(path, cv::IMREAD_UNCHANGED, "class mask");
+  if (m.channels() != 1)
+    throw std::runtime_error(path + ": class mask must be a single-channel PNG of raw ids, got " +
+                             std::to_string(m.channels()) + " channels");
+  at::Tensor out = at::empty({m.rows, m.cols}, at::kLong);
+  int64_t* dst = out.data_ptr<int64_t>();
+  if (m.depth() == CV_8U) {
+    for (int r = 0; r < m.rows; ++r) {
+      const uint8_t* src = m.ptr<uint8_t>(r);
+      for (int c = 0; c < m.cols; ++c) *dst++ = src[c];
+    }
+  } else if (m.depth() == CV_16U) {
+    for (int r = 0; r < m.rows; ++r) {
+      const uint16_t* src = m.ptr<uint16_t>(r);
+      for (int c = 0; c < m.cols; ++c) *dst++ = src[c];
+    }
+  } else {
+    throw std::runtime_error(path + ": class mask must be 8- or 16-bit");
+  }
+  return out;
+}
+
+ImageSize read_image_size(const std::string& path) {
+  const std::vector<uint8_t> b = read_file_bytes(path, "image");
+  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() >= 24 && std::memcmp(b.data(), kPng, 8) == 0 && std::memcmp(b.data() + 12, "IHDR", 4) == 0)
+    return {be32(b.data() + 16), be32(b.data() + 20)};
+  if (b.size() >= 4 && b[0] == 0xFF && b[1] == 0xD8) {
+    // Walk the JPEG markers to the first start-of-frame (SOF0..SOF15 except DHT/JPG/DAC).
+    size_t i = 2;
+    while (i + 9 < b.size()) {
+      if (b[i] != 0xFF) break;
+      const uint8_t marker = b[i + 1];
+      if (marker == 0xFF) { ++i; continue; }
+      const size_t len = (size_t(b[i + 2]) << 8) | b[i + 3];
+      if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+        const int64_t h = (int64_t(b[i + 5]) << 8) | b[i + 6];
+        const int64_t w = (int64_t(b[i + 7]) << 8) | b[i + 8];
+        return {w, h};
+      }
+      i += 2 + len;
+    }
+    throw std::runtime_error(path + ": JPEG has no readable frame header");
+  }
+  throw std::runtime_error(path + ": not a PNG or JPEG image (cannot read its size)");
+}
+
+void write_image_png(const std::string& path, const at::Tensor& rgb) {
+  if (!rgb.defined() || rgb.dim() != 3 || rgb.size(2) != 3 || rgb.scalar_type() != at::kByte)
+    throw std::runtime_error(path + ": image to write must be [H, W, 3] uint8");
+  at::Tensor src = rgb.contiguous();
+  cv::Mat view(static_cast<int>(src.size(0)), static_cast<int>(src.size(1)), CV_8UC3, src.data_ptr<uint8_t>());
+  cv::Mat bgr;
+  cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
+  encode_and_write(path, bgr);
+}
+
+void write_mask_png(const std::string& path, const at::Tensor& mask) {
+  if (!mask.defined() || mask.dim() != 2 || at::isFloatingType(mask.scalar_type()))
+    throw std::runtime_error(path + ": mask to write must be [H, W] integer ids");
+  at::Tensor m = mask.to(at::kLong).contiguous();
+  const int rows = static_cast<int>(m.size(0)), cols = static_cast<int>(m.size(1));
+  const int64_t* src = m.data_ptr<int64_t>();
+  int64_t lo = 0, hi = 0;
+  for (int64_t i = 0; i < m.numel(); ++i) { lo = std::min(lo, src[i]); hi = std::max(hi, src[i]); }
+  if (lo < 0 || hi > 65535)
+    throw std::runtime_error(path + ": mask ids must be in [0, 65535], got [" + std::to_string(lo) +
+                             ", " + std::to_string(hi) + "]");
+  cv::Mat out(rows, cols, hi < 256 ? CV_8UC1 : CV_16UC1);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const int64_t v = src[int64_t(r) * cols + c];
+      if (hi < 256) out.at<uint8_t>(r, c) = static_cast<uint8_t>(v);
+      else out.at<uint16_t>(r, c) = static_cast<uint16_t>(v);
+    }
+  encode_and_write(path, out);
+}
+
+std::string mask_path_for_image(const std::string& image_path) {
+  std::filesystem::path p(image_path);
+  p.replace_extension();
+  return p.string() + ".mask.png";
+}
+
+}  // namespace limoe::data

@@ -1,0 +1,319 @@
+// nuScenes table loading: strict field checks, token indices and foreign-key resolution.
+#include "limoe/data/nuscenes_tables.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+#include <stdexcept>
+
+#include "limoe/data/file_bytes.h"
+
+namespace limoe::data {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// Where a record sits, for messages: "<dir>/sample_data.json: record 12 (token abc...)".
+struct Where {
+  std::string file;
+  size_t index = 0;
+  std::string token;
+  std::string str() const {
+    return file + ": record " + std::to_string(index) + (token.empty() ? "" : " (token " + token + ")");
+  }
+};
+
+[[noreturn]] void fail(const Where& w, const std::string& what) { throw std::runtime_error(w.str() + ": " + what); }
+
+json load_table(const std::string& dir, const std::string& table, bool required, bool* present) {
+  const std::string path = (fs::path(dir) / (table + ".json")).string();
+  std::error_code ec;
+  if (!fs::exists(path, ec)) {
+    if (required) throw std::runtime_error(path + ": nuScenes table '" + table + "' not found");
+    if (present) *present = false;
+    return json::array();
+  }
+  if (present) *present = true;
+  json j;
+  try {
+    j = json::parse(read_file_text(path, "nuScenes table"));
+  } catch (const json::parse_error& e) {
+    throw std::runtime_error(path + ": malformed JSON: " + e.what());
+  }
+  if (!j.is_array()) throw std::runtime_error(path + ": expected a JSON array of records");
+  return j;
+}
+
+const json& field(const json& rec, const char* name, const Where& w) {
+  if (!rec.is_object()) fail(w, "record is not a JSON object");
+  auto it = rec.find(name);
+  if (it == rec.end()) fail(w, std::string("missing field '") + name + "'");
+  return *it;
+}
+
+std::string get_string(const json& rec, const char* name, const Where& w) {
+  const json& v = field(rec, name, w);
+  if (!v.is_string()) fail(w, std::string("field '") + name + "' must be a string");
+  return v.get<std::string>();
+}
+
+double get_number(const json& rec, const char* name, const Where& w) {
+  const json& v = field(rec, name, w);
+  if (!v.is_number()) fail(w, std::string("field '") + name + "' must be a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) fail(w, std::string("field '") + name + "' is not finite");
+  return d;
+}
+
+template <size_t N>
+std::array<double, N> get_vector(const json& rec, const char* name, const Where& w) {
+  const json& v = field(rec, name, w);
+  if (!v.is_array() || v.size() != N)
+    fail(w, std::string("field '") + name + "' must be an array of " + std::to_string(N) + " numbers");
+  std::array<double, N> out{};
+  for (size_t i = 0; i < N; ++i) {
+    if (!v[i].is_number()) fail(w, std::string("field '") + name + "' must hold numbers only");
+    out[i] = v[i].get<double>();
+    if (!std::isfinite(out[i])) fail(w, std::string("field '") + name + "' is not finite");
+  }
+  return out;
+}
+
+Quat get_rotation(const json& rec, const Where& w) {
+  Quat q = get_vector<4>(rec, "rotation", w);
+  const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  if (std::abs(n - 1.0) > 1e-2)
+    fail(w, "rotation quaternion [w, x, y, z] has norm " + std::to_string(n) + ", expected 1");
+  for (double& c : q) c /= n;
+  return q;
+}
+
+template <typename T>
+void index_tokens(const std::vector<T>& rows, std::unordered_map<std::string, size_t>& index,
+                  const std::string& file) {
+  index.reserve(rows.size());
+  for (size_t i = 0; i < rows.size(); ++i)
+    if (!index.emplace(rows[i].token, i).second)
+      fail({file, i, rows[i].token}, "duplicate token");
+}
+
+std::string table_file(const std::string& dir, const char* table) {
+  return (fs::path(dir) / (std::string(table) + ".json")).string();
+}
+
+template <typename Map>
+const auto& lookup(const Map& index, const std::string& token, const std::string& dir, const char* table) {
+  auto it = index.find(token);
+  if (it == index.end())
+    throw std::runtime_error(table_file(dir, table) + ": no record with token '" + token + "'");
+  return it->second;
+}
+
+}  // namespace
+
+NuScenesTables NuScenesTables::load(const std::string& table_dir) {
+  require_directory(table_dir, "nuScenes table");
+  NuScenesTables t;
+  t.dir_ = table_dir;
+  const std::string f_sample = table_file(table_dir, "sample"), f_sd = table_file(table_dir, "sample_data"),
+                    f_cs = table_file(table_dir, "calibrated_sensor"), f_ep = table_file(table_dir, "ego_pose"),
+                    f_sensor = table_file(table_dir, "sensor"), f_seg = table_file(table_dir, "lidarseg"),
+                    f_cat = table_file(table_dir, "category");
+
+  {
+    const json j = load_table(table_dir, "sensor", true, nullptr);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_sensor, i, {}};
+      NuSensor s;
+      s.token = get_string(j[i], "token", w);
+      w.token = s.token;
+      s.channel = get_string(j[i], "channel", w);
+      s.modality = get_string(j[i], "modality", w);
+      t.sensors_.push_back(std::move(s));
+    }
+    index_tokens(t.sensors_, t.sensor_index_, f_sensor);
+  }
+  {
+    const json j = load_table(table_dir, "calibrated_sensor", true, nullptr);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_cs, i, {}};
+      NuCalibratedSensor c;
+      c.token = get_string(j[i], "token", w);
+      w.token = c.token;
+      c.sensor_token = get_string(j[i], "sensor_token", w);
+      if (!t.sensor_index_.count(c.sensor_token))
+        fail(w, "sensor_token '" + c.sensor_token + "' not found in " + f_sensor);
+      c.translation = get_vector<3>(j[i], "translation", w);
+      c.rotation = get_rotation(j[i], w);
+      const auto it = j[i].find("camera_intrinsic");
+      if (it != j[i].end() && !(it->is_array() && it->empty())) {
+        if (!it->is_array() || it->size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
+        Mat3 k{};
+        for (size_t r = 0; r < 3; ++r) {
+          const json& row = (*it)[r];
+          if (!row.is_array() || row.size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
+          for (size_t c2 = 0; c2 < 3; ++c2) {
+            if (!row[c2].is_number()) fail(w, "camera_intrinsic must hold numbers only");
+            k[r * 3 + c2] = row[c2].get<double>();
+          }
+        }
+        c.camera_intrinsic = k;
+      }
+      t.calibrated_sensors_.push_back(std::move(c));
+    }
+    index_tokens(t.calibrated_sensors_, t.calibrated_sensor_index_, f_cs);
+  }
+  {
+    const json j = load_table(table_dir, "ego_pose", true, nullptr);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_ep, i, {}};
+      NuEgoPose e;
+      e.token = get_string(j[i], "token", w);
+      w.token = e.token;
+      e.translation = get_vector<3>(j[i], "translation", w);
+      e.rotation = get_rotation(j[i], w);
+      e.timestamp = get_number(j[i], "timestamp", w);
+      t.ego_poses_.push_back(std::move(e));
+    }
+    index_tokens(t.ego_poses_, t.ego_pose_index_, f_ep);
+  }
+  bool has_scene = false;
+  std::set<std::string> scene_tokens;
+  {
+    const json j = load_table(table_dir, "scene", false, &has_scene);
+    for (size_t i = 0; i < j.size(); ++i) scene_tokens.insert(get_string(j[i], "token", {table_file(table_dir, "scene"), i, {}}));
+  }
+  {
+    const json j = load_table(table_dir, "sample", true, nullptr);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_sample, i, {}};
+      NuSample s;
+      s.token = get_string(j[i], "token", w);
+      w.token = s.token;
+      s.scene_token = get_string(j[i], "scene_token", w);
+      s.timestamp = get_number(j[i], "timestamp", w);
+      if (has_scene && !scene_tokens.count(s.scene_token))
+        fail(w, "scene_token '" + s.scene_token + "' not found in " + table_file(table_dir, "scene"));
+      t.samples_.push_back(std::move(s));
+    }
+    index_tokens(t.samples_, t.sample_index_, f_sample);
+  }
+  {
+    const json j = load_table(table_dir, "sample_data", true, nullptr);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_sd, i, {}};
+      NuSampleData d;
+      d.token = get_string(j[i], "token", w);
+      w.token = d.token;
+      d.sample_token = get_string(j[i], "sample_token", w);
+      d.ego_pose_token = get_string(j[i], "ego_pose_token", w);
+      d.calibrated_sensor_token = get_string(j[i], "calibrated_sensor_token", w);
+      d.filename = get_string(j[i], "filename", w);
+      if (j[i].contains("fileformat")) d.fileformat = get_string(j[i], "fileformat", w);
+      if (j[i].contains("width")) d.width = static_cast<int64_t>(get_number(j[i], "width", w));
+      if (j[i].contains("height")) d.height = static_cast<int64_t>(get_number(j[i], "height", w));
+      d.timestamp = get_number(j[i], "timestamp", w);
+      const json& kf = field(j[i], "is_key_frame", w);
+      if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
+      d.is_key_frame = kf.get<bool>();
+      if (!t.sample_index_.count(d.sample_token)) fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
+      if (!t.ego_pose_index_.count(d.ego_pose_token)) fail(w, "ego_pose_token '" + d.ego_pose_token + "' not found in " + f_ep);
+      if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
+        fail(w, "calibrated_sensor_token '" + d.calibrated_sensor_token + "' not found in " + f_cs);
+      t.sample_data_.push_back(std::move(d));
+    }
+    index_tokens(t.sample_data_, t.sample_data_index_, f_sd);
+    for (size_t i = 0; i < t.sample_data_.size(); ++i) {
+      const NuSampleData& d = t.sample_data_[i];
+      if (!d.is_key_frame) continue;
+      const std::string& channel = t.sensor_of(d).channel;
+      auto& by_channel = t.keyframes_[d.sample_token];
+      if (!by_channel.emplace(channel, d.token).second)
+        fail({f_sd, i, d.token}, "sample '" + d.sample_token + "' has two key-frame records for channel " + channel);
+    }
+  }
+  {
+    const json j = load_table(table_dir, "lidarseg", false, &t.has_lidarseg_);
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_seg, i, {}};
+      NuLidarseg l;
+      l.token = get_string(j[i], "token", w);
+      w.token = l.token;
+      l.sample_data_token = get_string(j[i], "sample_data_token", w);
+      l.filename = get_string(j[i], "filename", w);
+      if (!t.sample_data_index_.count(l.sample_data_token))
+        fail(w, "sample_data_token '" + l.sample_data_token + "' not found in " + f_sd);
+      if (!t.lidarseg_by_sample_data_.emplace(l.sample_data_token, t.lidarseg_.size()).second)
+        fail(w, "second lidarseg record for sample_data " + l.sample_data_token);
+      t.lidarseg_.push_back(std::move(l));
+    }
+  }
+  {
+    bool has_category = false;
+    const json j = load_table(table_dir, "category", false, &has_category);
+    std::set<int64_t> seen;
+    for (size_t i = 0; i < j.size(); ++i) {
+      Where w{f_cat, i, {}};
+      get_string(j[i], "token", w);
+      get_string(j[i], "name", w);
+      if (!j[i].contains("index")) continue;  // plain v1.0 / Lyft categories have no lidarseg index
+      const double idx = get_number(j[i], "index", w);
+      if (idx < 0 || idx != std::floor(idx)) fail(w, "field 'index' must be a non-negative integer");
+      if (!seen.insert(static_cast<int64_t>(idx)).second)
+        fail(w, "category index " + std::to_string(static_cast<int64_t>(idx)) + " appears twice");
+    }
+  }
+  return t;
+}
+
+const NuSample& NuScenesTables::sample(const std::string& token) const {
+  return samples_[lookup(sample_index_, token, dir_, "sample")];
+}
+const NuSampleData& NuScenesTables::sample_data(const std::string& token) const {
+  return sample_data_[lookup(sample_data_index_, token, dir_, "sample_data")];
+}
+const NuCalibratedSensor& NuScenesTables::calibrated_sensor(const std::string& token) const {
+  return calibrated_sensors_[lookup(calibrated_sensor_index_, token, dir_, "calibrated_sensor")];
+}
+const NuEgoPose& NuScenesTables::ego_pose(const std::string& token) const {
+  return ego_poses_[lookup(ego_pose_index_, token, dir_, "ego_pose")];
+}
+const NuSensor& NuScenesTables::sensor(const std::string& token) const {
+  return sensors_[lookup(sensor_index_, token, dir_, "sensor")];
+}
+const NuSensor& NuScenesTables::sensor_of(const NuSampleData& sd) const {
+  return sensor(calibrated_sensor(sd.calibrated_sensor_token).sensor_token);
+}
+
+const std::map<std::string, std::string>& NuScenesTables::keyframes(const std::string& sample_token) const {
+  static const std::map<std::string, std::string> kNone;
+  sample(sample_token);  // throws for an unknown sample
+  auto it = keyframes_.find(sample_token);
+  return it == keyframes_.end() ? kNone : it->second;
+}
+
+const NuLidarseg* NuScenesTables::lidarseg_for(const std::string& sample_data_token) const {
+  auto it = lidarseg_by_sample_data_.find(sample_data_token);
+  return it == lidarseg_by_sample_data_.end() ? nullptr : &lidarseg_[it->second];
+}
+
+Mat4 NuScenesTables::sensor_to_ego(const NuSampleData& sd) const {
+  const NuCalibratedSensor& cs = calibrated_sensor(sd.calibrated_sensor_token);
+  return rigid_from_pose(cs.translation, cs.rotation);
+}
+
+Mat4 NuScenesTables::ego_to_global(const NuSampleData& sd) const {
+  const NuEgoPose& e = ego_pose(sd.ego_pose_token);
+  return rigid_from_pose(e.translation, e.rotation);
+}
+
+Mat4 NuScenesTables::lidar_to_camera(const NuSampleData& lidar, const NuSampleData& camera) const {
+  const Mat4 lidar_to_global = mat4_mul(ego_to_global(lidar), sensor_to_ego(lidar));
+  const Mat4 global_to_cam = mat4_mul(rigid_inverse(sensor_to_ego(camera)), rigid_inverse(ego_to_global(camera)));
+  return mat4_mul(global_to_cam, lidar_to_global);
+}
+
+}  // namespace limoe::data

@@ -1,0 +1,24 @@
+// Headerless little-endian point and label files: float32 records and uint32/uint8 label arrays.
+// Not for: dataset layouts (kitti_reader.h, nuscenes_reader.h) or label mapping (label_map.h).
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <cstdint>
+#include <string>
+
+namespace limoe::data {
+
+// Reads `floats_per_point` float32 per point. Returns [N, floats_per_point] float32.
+// Throws naming the file when it is missing, its size is not a multiple of the record, or a
+// value is NaN/Inf (naming the first such point).
+at::Tensor read_float_records(const std::string& path, int64_t floats_per_point, const std::string& what);
+
+// Reads uint32 per point and returns [N] int64 of (value & 0xFFFF), the SemanticKITTI semantic
+// id. Throws when the file size is not a multiple of 4 or N != expected_count (when >= 0).
+at::Tensor read_semantic_kitti_labels(const std::string& path, int64_t expected_count);
+
+// Reads uint8 per point (nuScenes lidarseg) as [N] int64; N must equal expected_count (>= 0).
+at::Tensor read_uint8_labels(const std::string& path, int64_t expected_count);
+
+}  // namespace limoe::data
