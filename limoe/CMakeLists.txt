@@ -21,6 +21,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/camera_files.cc
   data/file_bytes.cc
   data/image_io.cc
+  data/json_records.cc
   data/kitti_calib.cc
   data/kitti_reader.cc
   data/label_map.cc

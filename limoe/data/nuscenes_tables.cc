@@ -5,10 +5,12 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <set>
 #include <stdexcept>
 
 #include "limoe/data/file_bytes.h"
+#include "limoe/data/json_records.h"
 
 namespace limoe::data {
 namespace {
@@ -28,23 +30,18 @@ struct Where {
 
 [[noreturn]] void fail(const Where& w, const std::string& what) { throw std::runtime_error(w.str() + ": " + what); }
 
-json load_table(const std::string& dir, const std::string& table, bool required, bool* present) {
+// Streams the records of <dir>/<table>.json; a missing optional table has no records.
+void for_each_record(const std::string& dir, const std::string& table, bool required, bool* present,
+                     const std::function<void(const json&, size_t)>& on_record) {
   const std::string path = (fs::path(dir) / (table + ".json")).string();
   std::error_code ec;
   if (!fs::exists(path, ec)) {
     if (required) throw std::runtime_error(path + ": nuScenes table '" + table + "' not found");
     if (present) *present = false;
-    return json::array();
+    return;
   }
   if (present) *present = true;
-  json j;
-  try {
-    j = json::parse(read_file_text(path, "nuScenes table"));
-  } catch (const json::parse_error& e) {
-    throw std::runtime_error(path + ": malformed JSON: " + e.what());
-  }
-  if (!j.is_array()) throw std::runtime_error(path + ": expected a JSON array of records");
-  return j;
+  for_each_json_record(read_file_text(path, "nuScenes table"), path, on_record);
 }
 
 const json& field(const json& rec, const char* name, const Where& w) {
@@ -124,32 +121,30 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
                     f_cat = table_file(table_dir, "category");
 
   {
-    const json j = load_table(table_dir, "sensor", true, nullptr);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "sensor", true, nullptr, [&](const json& rec, size_t i) {
       Where w{f_sensor, i, {}};
       NuSensor s;
-      s.token = get_string(j[i], "token", w);
+      s.token = get_string(rec, "token", w);
       w.token = s.token;
-      s.channel = get_string(j[i], "channel", w);
-      s.modality = get_string(j[i], "modality", w);
+      s.channel = get_string(rec, "channel", w);
+      s.modality = get_string(rec, "modality", w);
       t.sensors_.push_back(std::move(s));
-    }
+    });
     index_tokens(t.sensors_, t.sensor_index_, f_sensor);
   }
   {
-    const json j = load_table(table_dir, "calibrated_sensor", true, nullptr);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "calibrated_sensor", true, nullptr, [&](const json& rec, size_t i) {
       Where w{f_cs, i, {}};
       NuCalibratedSensor c;
-      c.token = get_string(j[i], "token", w);
+      c.token = get_string(rec, "token", w);
       w.token = c.token;
-      c.sensor_token = get_string(j[i], "sensor_token", w);
+      c.sensor_token = get_string(rec, "sensor_token", w);
       if (!t.sensor_index_.count(c.sensor_token))
         fail(w, "sensor_token '" + c.sensor_token + "' not found in " + f_sensor);
-      c.translation = get_vector<3>(j[i], "translation", w);
-      c.rotation = get_rotation(j[i], w);
-      const auto it = j[i].find("camera_intrinsic");
-      if (it != j[i].end() && !(it->is_array() && it->empty())) {
+      c.translation = get_vector<3>(rec, "translation", w);
+      c.rotation = get_rotation(rec, w);
+      const auto it = rec.find("camera_intrinsic");
+      if (it != rec.end() && !(it->is_array() && it->empty())) {
         if (!it->is_array() || it->size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
         Mat3 k{};
         for (size_t r = 0; r < 3; ++r) {
@@ -163,60 +158,58 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
         c.camera_intrinsic = k;
       }
       t.calibrated_sensors_.push_back(std::move(c));
-    }
+    });
     index_tokens(t.calibrated_sensors_, t.calibrated_sensor_index_, f_cs);
   }
   {
-    const json j = load_table(table_dir, "ego_pose", true, nullptr);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "ego_pose", true, nullptr, [&](const json& rec, size_t i) {
       Where w{f_ep, i, {}};
       NuEgoPose e;
-      e.token = get_string(j[i], "token", w);
+      e.token = get_string(rec, "token", w);
       w.token = e.token;
-      e.translation = get_vector<3>(j[i], "translation", w);
-      e.rotation = get_rotation(j[i], w);
-      e.timestamp = get_number(j[i], "timestamp", w);
+      e.translation = get_vector<3>(rec, "translation", w);
+      e.rotation = get_rotation(rec, w);
+      e.timestamp = get_number(rec, "timestamp", w);
       t.ego_poses_.push_back(std::move(e));
-    }
+    });
     index_tokens(t.ego_poses_, t.ego_pose_index_, f_ep);
   }
   bool has_scene = false;
   std::set<std::string> scene_tokens;
   {
-    const json j = load_table(table_dir, "scene", false, &has_scene);
-    for (size_t i = 0; i < j.size(); ++i) scene_tokens.insert(get_string(j[i], "token", {table_file(table_dir, "scene"), i, {}}));
+    for_each_record(table_dir, "scene", false, &has_scene, [&](const json& rec, size_t i) {
+      scene_tokens.insert(get_string(rec, "token", {table_file(table_dir, "scene"), i, {}}));
+    });
   }
   {
-    const json j = load_table(table_dir, "sample", true, nullptr);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "sample", true, nullptr, [&](const json& rec, size_t i) {
       Where w{f_sample, i, {}};
       NuSample s;
-      s.token = get_string(j[i], "token", w);
+      s.token = get_string(rec, "token", w);
       w.token = s.token;
-      s.scene_token = get_string(j[i], "scene_token", w);
-      s.timestamp = get_number(j[i], "timestamp", w);
+      s.scene_token = get_string(rec, "scene_token", w);
+      s.timestamp = get_number(rec, "timestamp", w);
       if (has_scene && !scene_tokens.count(s.scene_token))
         fail(w, "scene_token '" + s.scene_token + "' not found in " + table_file(table_dir, "scene"));
       t.samples_.push_back(std::move(s));
-    }
+    });
     index_tokens(t.samples_, t.sample_index_, f_sample);
   }
   {
-    const json j = load_table(table_dir, "sample_data", true, nullptr);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "sample_data", true, nullptr, [&](const json& rec, size_t i) {
       Where w{f_sd, i, {}};
       NuSampleData d;
-      d.token = get_string(j[i], "token", w);
+      d.token = get_string(rec, "token", w);
       w.token = d.token;
-      d.sample_token = get_string(j[i], "sample_token", w);
-      d.ego_pose_token = get_string(j[i], "ego_pose_token", w);
-      d.calibrated_sensor_token = get_string(j[i], "calibrated_sensor_token", w);
-      d.filename = get_string(j[i], "filename", w);
-      if (j[i].contains("fileformat")) d.fileformat = get_string(j[i], "fileformat", w);
-      if (j[i].contains("width")) d.width = static_cast<int64_t>(get_number(j[i], "width", w));
-      if (j[i].contains("height")) d.height = static_cast<int64_t>(get_number(j[i], "height", w));
-      d.timestamp = get_number(j[i], "timestamp", w);
-      const json& kf = field(j[i], "is_key_frame", w);
+      d.sample_token = get_string(rec, "sample_token", w);
+      d.ego_pose_token = get_string(rec, "ego_pose_token", w);
+      d.calibrated_sensor_token = get_string(rec, "calibrated_sensor_token", w);
+      d.filename = get_string(rec, "filename", w);
+      if (rec.contains("fileformat")) d.fileformat = get_string(rec, "fileformat", w);
+      if (rec.contains("width")) d.width = static_cast<int64_t>(get_number(rec, "width", w));
+      if (rec.contains("height")) d.height = static_cast<int64_t>(get_number(rec, "height", w));
+      d.timestamp = get_number(rec, "timestamp", w);
+      const json& kf = field(rec, "is_key_frame", w);
       if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
       d.is_key_frame = kf.get<bool>();
       if (!t.sample_index_.count(d.sample_token)) fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
@@ -224,7 +217,7 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
       if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
         fail(w, "calibrated_sensor_token '" + d.calibrated_sensor_token + "' not found in " + f_cs);
       t.sample_data_.push_back(std::move(d));
-    }
+    });
     index_tokens(t.sample_data_, t.sample_data_index_, f_sd);
     for (size_t i = 0; i < t.sample_data_.size(); ++i) {
       const NuSampleData& d = t.sample_data_[i];
@@ -236,35 +229,33 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
     }
   }
   {
-    const json j = load_table(table_dir, "lidarseg", false, &t.has_lidarseg_);
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "lidarseg", false, &t.has_lidarseg_, [&](const json& rec, size_t i) {
       Where w{f_seg, i, {}};
       NuLidarseg l;
-      l.token = get_string(j[i], "token", w);
+      l.token = get_string(rec, "token", w);
       w.token = l.token;
-      l.sample_data_token = get_string(j[i], "sample_data_token", w);
-      l.filename = get_string(j[i], "filename", w);
+      l.sample_data_token = get_string(rec, "sample_data_token", w);
+      l.filename = get_string(rec, "filename", w);
       if (!t.sample_data_index_.count(l.sample_data_token))
         fail(w, "sample_data_token '" + l.sample_data_token + "' not found in " + f_sd);
       if (!t.lidarseg_by_sample_data_.emplace(l.sample_data_token, t.lidarseg_.size()).second)
         fail(w, "second lidarseg record for sample_data " + l.sample_data_token);
       t.lidarseg_.push_back(std::move(l));
-    }
+    });
   }
   {
     bool has_category = false;
-    const json j = load_table(table_dir, "category", false, &has_category);
     std::set<int64_t> seen;
-    for (size_t i = 0; i < j.size(); ++i) {
+    for_each_record(table_dir, "category", false, &has_category, [&](const json& rec, size_t i) {
       Where w{f_cat, i, {}};
-      get_string(j[i], "token", w);
-      get_string(j[i], "name", w);
-      if (!j[i].contains("index")) continue;  // plain v1.0 / Lyft categories have no lidarseg index
-      const double idx = get_number(j[i], "index", w);
+      get_string(rec, "token", w);
+      get_string(rec, "name", w);
+      if (!rec.contains("index")) return;  // plain v1.0 / Lyft categories have no lidarseg index
+      const double idx = get_number(rec, "index", w);
       if (idx < 0 || idx != std::floor(idx)) fail(w, "field 'index' must be a non-negative integer");
       if (!seen.insert(static_cast<int64_t>(idx)).second)
         fail(w, "category index " + std::to_string(static_cast<int64_t>(idx)) + " appears twice");
-    }
+    });
   }
   return t;
 }
