@@ -4,6 +4,7 @@ set(LIMOE_CORE_SOURCES)
 
 # --- data model, splits, metrics, progress (foundation) ---
 list(APPEND LIMOE_CORE_SOURCES
+  data/dataset.cc
   data/scan.cc
   data/splits.cc
   io/atomic_file.cc

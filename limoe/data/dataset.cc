@@ -1,0 +1,103 @@
+// open_dataset(): layout detection and thin adapters over the two readers.
+#include "limoe/data/dataset.h"
+
+#include <filesystem>
+#include <stdexcept>
+
+#include "limoe/data/kitti_reader.h"
+#include "limoe/data/nuscenes_reader.h"
+
+namespace limoe::data {
+namespace {
+
+namespace fs = std::filesystem;
+
+class KittiAdapter : public Dataset {
+ public:
+  explicit KittiAdapter(KittiOptions o) : ds_(std::move(o)) {}
+  size_t size() const override { return ds_.size(); }
+  std::string id(size_t i) const override { return ds_.id(i); }
+  Scan get(size_t i) const override { return ds_.get(i); }
+  const LabelMap& label_map() const override { return ds_.label_map(); }
+  std::string layout() const override { return "kitti"; }
+
+ private:
+  KittiDataset ds_;
+};
+
+class NuScenesAdapter : public Dataset {
+ public:
+  explicit NuScenesAdapter(NuScenesOptions o) : ds_(std::move(o)) {}
+  size_t size() const override { return ds_.size(); }
+  std::string id(size_t i) const override { return ds_.id(i); }
+  Scan get(size_t i) const override { return ds_.get(i); }
+  const LabelMap& label_map() const override { return ds_.label_map(); }
+  std::string layout() const override { return "nuscenes"; }
+
+ private:
+  NuScenesDataset ds_;
+};
+
+std::string find_nuscenes_version(const fs::path& root) {
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator(root))
+    if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) found.push_back(e.path().filename().string());
+  if (found.size() == 1) return found[0];
+  if (found.empty()) throw std::runtime_error(root.string() + ": no v1.0-* table folder found");
+  std::string all;
+  for (const auto& f : found) all += " " + f;
+  throw std::runtime_error(root.string() + ": several table folders (" + all + " ); choose one with --version");
+}
+
+}  // namespace
+
+std::vector<std::string> Dataset::ids() const {
+  std::vector<std::string> out;
+  out.reserve(size());
+  for (size_t i = 0; i < size(); ++i) out.push_back(id(i));
+  return out;
+}
+
+std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
+  const fs::path root(spec.root);
+  if (!fs::is_directory(root)) throw std::runtime_error(spec.root + ": dataset folder not found");
+  std::string layout = spec.layout;
+  if (layout == "auto") {
+    if (fs::is_directory(root / "sequences")) {
+      layout = "kitti";
+    } else {
+      for (const auto& e : fs::directory_iterator(root))
+        if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) layout = "nuscenes";
+    }
+    if (layout == "auto")
+      throw std::runtime_error(spec.root + ": cannot tell the layout (neither sequences/ nor v1.0-*/ inside); "
+                               "pass --layout kitti|nuscenes");
+  }
+  const bool no_cameras = spec.cameras.size() == 1 && spec.cameras[0] == "none";
+  if (layout == "kitti") {
+    KittiOptions o;
+    o.root = spec.root;
+    o.sequences = spec.sequences;
+    o.label_dir = spec.label_dir;
+    o.label_map = spec.label_map.empty() ? "semantickitti" : spec.label_map;
+    o.load_labels = spec.load_labels;
+    o.load_images = spec.load_images;
+    if (no_cameras) o.cameras.clear();
+    else if (!spec.cameras.empty()) o.cameras = spec.cameras;
+    return std::make_unique<KittiAdapter>(std::move(o));
+  }
+  if (layout == "nuscenes") {
+    NuScenesOptions o;
+    o.root = spec.root;
+    o.version = spec.version.empty() ? find_nuscenes_version(root) : spec.version;
+    o.label_map = spec.label_map.empty() ? "nuscenes" : spec.label_map;
+    o.load_labels = spec.load_labels;
+    o.load_images = spec.load_images;
+    if (no_cameras) o.cameras.clear();
+    else if (!spec.cameras.empty()) o.cameras = spec.cameras;
+    return std::make_unique<NuScenesAdapter>(std::move(o));
+  }
+  throw std::invalid_argument("open_dataset: unknown layout '" + layout + "' (auto, kitti, nuscenes)");
+}
+
+}  // namespace limoe::data
