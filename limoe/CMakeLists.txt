@@ -37,6 +37,17 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/label_maps DESTINATION share/lim
 
 # --- synthetic world ---
 list(APPEND LIMOE_CORE_SOURCES
+  data/synthetic_camera.cc
+  data/synthetic_classes.cc
+  data/synthetic_files.cc
+  data/synthetic_geometry.cc
+  data/synthetic_lidar.cc
+  data/synthetic_preview.cc
+  data/synthetic_scene.cc
+  data/synthetic_tracer.cc
+  data/synthetic_world.cc
+  data/synthetic_writer_kitti.cc
+  data/synthetic_writer_nuscenes.cc
 )
 
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})

@@ -22,6 +22,9 @@ list(APPEND LIMOE_TEST_SOURCES
 )
 # --- synthetic world ---
 list(APPEND LIMOE_TEST_SOURCES
+  data/test_synthetic_layouts.cc
+  data/test_synthetic_support.cc
+  data/test_synthetic_world.cc
 )
 limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
 target_link_libraries(limoe_tests PRIVATE limoe_core)
