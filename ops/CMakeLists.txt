@@ -10,9 +10,12 @@ add_library(limoe_ops SHARED
   scatter_reduce.cc
   segment_mean.cc
   devoxelize.cc
+  kernel_map.cc
+  sparse_conv.cc
   hash/coord_hash.cc
   hash/sort_keys.cc
   cpu/checks.cc
+  cpu/coord_table.cc
   cpu/scratch.cc
   cpu/segments.cc
   cpu/tile_gemm.cc
@@ -22,9 +25,12 @@ add_library(limoe_ops SHARED
   cpu/scatter_reduce_kernel.cc
   cpu/segment_mean_kernel.cc
   cpu/devoxelize_kernel.cc
+  cpu/kernel_map_kernel.cc
+  cpu/sparse_conv_kernel.cc
   autograd/scatter_reduce_autograd.cc
   autograd/segment_mean_autograd.cc
   autograd/devoxelize_autograd.cc
+  autograd/sparse_conv_autograd.cc
 )
 # Only this TU is built for AVX2+FMA; it includes no torch header and runs only when the CPU
 # reports both features (cpu/tile_gemm.cc checks at load time).

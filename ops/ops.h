@@ -3,8 +3,10 @@
 #pragma once
 
 #include "ops/devoxelize.h"
+#include "ops/kernel_map.h"
 #include "ops/range_project.h"
 #include "ops/scatter_reduce.h"
 #include "ops/segment_mean.h"
+#include "ops/sparse_conv.h"
 #include "ops/version.h"
 #include "ops/voxelize.h"

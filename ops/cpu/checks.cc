@@ -33,13 +33,12 @@ void check_shape(const at::Tensor& t, const char* op, const char* name,
     std::ostringstream want;
     want << "[";
     d = 0;
-    const char* letters = "NMCDEF";
     for (int64_t s : sizes) {
       if (d) want << ", ";
       if (s >= 0)
         want << s;
       else
-        want << letters[d % 6];
+        want << "*";
       ++d;
     }
     want << "]";

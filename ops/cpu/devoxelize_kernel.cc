@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "ops/cpu/checks.h"
+#include "ops/cpu/coord_table.h"
 #include "ops/cpu/kernels.h"
 #include "ops/cpu/scratch.h"
 #include "ops/cpu/segments.h"
@@ -17,28 +18,6 @@ namespace limoe::ops::cpu {
 namespace {
 
 constexpr const char* kOp = "limoe::devoxelize";
-
-// Table of voxel coords -> row; a repeated voxel is an error (its feature would be ambiguous).
-void fill_table(hash::CoordHashTable& table, const int32_t* c, int64_t m, const char* op,
-                const char* name) {
-  std::atomic<int64_t> dup_row{m};
-  at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
-    for (int64_t r = begin; r < end; ++r) {
-      const int32_t* q = c + 4 * r;
-      if (table.insert(hash::pack(q[0], q[1], q[2], q[3]), static_cast<int32_t>(r)) != -1) {
-        int64_t cur = dup_row.load();
-        while (r < cur && !dup_row.compare_exchange_weak(cur, r)) {
-        }
-      }
-    }
-  });
-  const int64_t r = dup_row.load();
-  if (r < m) {
-    const int32_t* q = c + 4 * r;
-    TORCH_CHECK(false, op, ": ", name, " holds voxel (", q[0], ", ", q[1], ", ", q[2], ", ", q[3],
-                ") more than once (row ", r, " repeats an earlier row); voxels must be unique");
-  }
-}
 
 std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_coords,
                                                           const at::Tensor& points,
@@ -60,7 +39,7 @@ std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_co
   hash::CoordHashTable table(
       m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashInput,
                                                       hash::CoordHashTable::capacity_for(m)));
-  fill_table(table, voxel_coords.data_ptr<int32_t>(), m, kOp, "voxel_coords");
+  detail::fill_coord_table(table, voxel_coords.data_ptr<int32_t>(), m, kOp, "voxel_coords");
 
   const at::Tensor pts = points.contiguous();
   int32_t* nb = neighbours.data_ptr<int32_t>();

@@ -6,4 +6,7 @@ limoe_add_test_binary(ops_tests
   test_range_project.cc
   test_scatter.cc
   test_devoxelize.cc
+  test_hash.cc
+  test_kernel_map.cc
+  test_sparse_conv.cc
 )

@@ -109,7 +109,7 @@ TEST_CASE("devoxelize rejects bad input, naming the argument", "[ops][devoxelize
                                 "voxel_coords", "Int");
   at::Tensor dup = at::tensor({0, 1, 2, 3, 0, 1, 2, 3}, at::kInt).view({2, 4});
   LIMOE_REQUIRE_THROWS_WITH_ALL(devoxelize(feats, dup, pts, batch), "voxel_coords",
-                                "(0, 1, 2, 3)", "more than once");
+                                "(0, 1, 2, 3)", "twice", "rows 0 and 1");
   LIMOE_REQUIRE_THROWS_WITH_ALL(devoxelize(feats, coords, at::rand({4, 2}), batch), "points");
   LIMOE_REQUIRE_THROWS_WITH_ALL(devoxelize(feats, coords, pts, at::zeros({3}, at::kLong)),
                                 "batch");

@@ -41,6 +41,20 @@ const Expected kSchemas[] = {
      "limoe::devoxelize(Tensor voxel_feats, Tensor voxel_coords, Tensor points, Tensor batch) "
      "-> Tensor",
      true, true},
+    {"limoe::build_kernel_map",
+     "limoe::build_kernel_map(Tensor coords, int kernel, int stride, int dilation, bool "
+     "transposed, Tensor? out_coords) -> (Tensor out_coords, Tensor in_index, Tensor out_index, "
+     "Tensor offset_counts)",
+     true, false},
+    {"limoe::sparse_conv3d_mapped",
+     "limoe::sparse_conv3d_mapped(Tensor feats, Tensor weight, Tensor in_index, Tensor "
+     "out_index, Tensor offset_counts, int num_out) -> Tensor",
+     true, true},
+    {"limoe::sparse_conv3d",
+     "limoe::sparse_conv3d(Tensor feats, Tensor coords, Tensor weight, int kernel, int stride, "
+     "int dilation, bool transposed, Tensor? out_coords) -> (Tensor out_feats, Tensor "
+     "out_coords)",
+     false, false},
 };
 
 }  // namespace
@@ -93,6 +107,20 @@ TEST_CASE("dispatcher calls equal direct CPU kernel calls", "[ops][registration]
                       std::get<1>(cpu::scatter_max_cpu(feats, index, 40))));
   CHECK(bit_identical(ops::segment_mean(feats, index - 3, 40),
                       cpu::segment_mean_cpu(feats, index - 3, 40)));
+  {
+    auto [coords, inv] = ops::voxelize(pts, batch, {1, 1, 1});
+    auto a = ops::build_kernel_map(coords, 3, 2, 1, false, c10::nullopt);
+    auto b = cpu::build_kernel_map_cpu(coords, 3, 2, 1, false, c10::nullopt);
+    CHECK(bit_identical(a.out_coords, std::get<0>(b)));
+    CHECK(bit_identical(a.in_index, std::get<1>(b)));
+    CHECK(bit_identical(a.out_index, std::get<2>(b)));
+    CHECK(bit_identical(a.offset_counts, std::get<3>(b)));
+    at::Tensor cf = at::randn({coords.size(0), 5});
+    at::Tensor w = at::randn({27, 5, 7});
+    CHECK(bit_identical(ops::sparse_conv3d_mapped(cf, w, a),
+                        cpu::sparse_conv3d_mapped_cpu(cf, w, a.in_index, a.out_index,
+                                                      a.offset_counts, a.num_out())));
+  }
   {
     auto [coords, inv] = ops::voxelize(pts, batch, {1, 1, 1});
     at::Tensor vf = at::randn({coords.size(0), 4});

@@ -1,0 +1,251 @@
+// CPU kernel of limoe::build_kernel_map: input coordinates go into our open-addressing table;
+// every output looks up its K^3 candidate inputs into a neighbour table [num_out, K^3], which is
+// then compacted into pairs grouped by offset (ascending output within an offset). Submanifold
+// maps with odd K look up only half the offsets: pair (o, k, i) implies (i, K^3-1-k, o).
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <torch/library.h>
+
+#include <array>
+#include <vector>
+
+#include "ops/cpu/checks.h"
+#include "ops/cpu/coord_table.h"
+#include "ops/cpu/kernels.h"
+#include "ops/cpu/scratch.h"
+#include "ops/hash/coord_hash.h"
+#include "ops/hash/sort_keys.h"
+#include "ops/kernel_map.h"
+
+namespace limoe::ops::cpu {
+namespace {
+
+constexpr const char* kOp = "limoe::build_kernel_map";
+constexpr int64_t kChunk = 2048;  // outputs per compaction chunk (fixed: thread-independent)
+
+inline int64_t floor_div(int64_t a, int64_t b) {
+  int64_t q = a / b;
+  if ((a % b != 0) && ((a < 0) != (b < 0))) --q;
+  return q;
+}
+
+inline bool fits3(int64_t x, int64_t y, int64_t z) {
+  return hash::coord_fits(x) && hash::coord_fits(y) && hash::coord_fits(z);
+}
+
+// unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z).
+at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
+  hash::CoordHashTable dedup(
+      m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashOutput,
+                                                      hash::CoordHashTable::capacity_for(m)));
+  at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
+    for (int64_t r = begin; r < end; ++r) {
+      const int32_t* q = c + 4 * r;
+      dedup.insert(hash::pack(q[0], floor_div(q[1], s), floor_div(q[2], s), floor_div(q[3], s)),
+                   0);
+    }
+  });
+  std::vector<uint64_t> keys;
+  keys.reserve(m);
+  const hash::CoordHashTable::Slot* slots = dedup.slots();
+  for (int64_t i = 0; i < dedup.capacity(); ++i)
+    if (slots[i].key != hash::kEmptyKey) keys.push_back(slots[i].key);
+  hash::sort_keys(keys);
+  const int64_t mo = static_cast<int64_t>(keys.size());
+  at::Tensor out = at::empty({mo, 4}, at::kInt);
+  int32_t* o = out.data_ptr<int32_t>();
+  at::parallel_for(0, mo, 4096, [&](int64_t begin, int64_t end) {
+    for (int64_t r = begin; r < end; ++r)
+      for (int f = 0; f < 4; ++f) o[4 * r + f] = static_cast<int32_t>(hash::unpack(keys[r], f));
+  });
+  return out;
+}
+
+struct Geometry {
+  int64_t kernel, k3, stride, dilation;
+  bool transposed;
+  std::vector<std::array<int64_t, 3>> delta;  // offset vector per k
+  std::vector<uint64_t> key_delta;            // the same, added to a packed key
+  int64_t dmin = 0, dmax = 0;                 // range of any offset component
+};
+
+Geometry make_geometry(int64_t kernel, int64_t stride, int64_t dilation, bool transposed) {
+  Geometry g{kernel, kernel * kernel * kernel, stride, dilation, transposed, {}, {}, 0, 0};
+  g.delta.resize(g.k3);
+  g.key_delta.resize(g.k3);
+  for (int64_t k = 0; k < g.k3; ++k) {
+    g.delta[k] = kernel_offset(k, kernel, dilation);
+    // Field-wise addition on a packed key is exact while no field leaves its range.
+    const int64_t d = g.delta[k][0] * (int64_t{1} << (2 * hash::kCoordBits)) +
+                      g.delta[k][1] * (int64_t{1} << hash::kCoordBits) + g.delta[k][2];
+    g.key_delta[k] = static_cast<uint64_t>(d);
+    for (int a = 0; a < 3; ++a) {
+      g.dmin = std::min(g.dmin, g.delta[k][a]);
+      g.dmax = std::max(g.dmax, g.delta[k][a]);
+    }
+  }
+  return g;
+}
+
+// Neighbour table row of output o, non-transposed: nb[k] = input at s*o + d_k, or -1.
+// With `half`, only offsets below the centre are looked up (the caller mirrors them).
+inline void lookup_forward(const hash::CoordHashTable& table, const Geometry& g, const int32_t* q,
+                           int64_t kmax, int32_t* nb) {
+  const int64_t bx = g.stride * q[1], by = g.stride * q[2], bz = g.stride * q[3];
+  if (fits3(bx + g.dmin, by + g.dmin, bz + g.dmin) &&
+      fits3(bx + g.dmax, by + g.dmax, bz + g.dmax)) {
+    const uint64_t base = hash::pack(q[0], bx, by, bz);
+    for (int64_t k = 0; k < kmax; ++k) nb[k] = table.find(base + g.key_delta[k]);
+    return;
+  }
+  for (int64_t k = 0; k < kmax; ++k) {
+    const int64_t x = bx + g.delta[k][0], y = by + g.delta[k][1], z = bz + g.delta[k][2];
+    nb[k] = fits3(x, y, z) ? table.find(hash::pack(q[0], x, y, z)) : -1;
+  }
+}
+
+// Transposed: nb[k] = input at (f - d_k) / s where s divides f - d_k on every axis, else -1.
+inline void lookup_transposed(const hash::CoordHashTable& table, const Geometry& g,
+                              const int32_t* q, int32_t* nb) {
+  const int64_t K = g.kernel;
+  // Per axis, the kernel indices whose offset leaves a multiple of s, and the quotient.
+  int64_t idx[3][16], quo[3][16], count[3] = {0, 0, 0};
+  const int64_t centre = K % 2 == 1 ? (K - 1) / 2 : 0;
+  for (int a = 0; a < 3; ++a)
+    for (int64_t i = 0; i < K; ++i) {
+      const int64_t diff = q[1 + a] - (i - centre) * g.dilation;
+      if (floor_div(diff, g.stride) * g.stride == diff) {
+        idx[a][count[a]] = i;
+        quo[a][count[a]++] = floor_div(diff, g.stride);
+      }
+    }
+  for (int64_t k = 0; k < g.k3; ++k) nb[k] = -1;
+  for (int64_t u = 0; u < count[0]; ++u)
+    for (int64_t v = 0; v < count[1]; ++v)
+      for (int64_t w = 0; w < count[2]; ++w) {
+        const int64_t k = (idx[0][u] * K + idx[1][v]) * K + idx[2][w];
+        if (fits3(quo[0][u], quo[1][v], quo[2][w]))
+          nb[k] = table.find(hash::pack(q[0], quo[0][u], quo[1][v], quo[2][w]));
+      }
+}
+
+}  // namespace
+
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
+    const at::Tensor& coords, int64_t kernel, int64_t stride, int64_t dilation, bool transposed,
+    const c10::optional<at::Tensor>& out_coords) {
+  TORCH_CHECK(kernel >= 1 && kernel <= 15, kOp, ": kernel must be in [1, 15], got ", kernel);
+  TORCH_CHECK(stride >= 1 && stride <= 65536, kOp, ": stride must be in [1, 65536], got ",
+              stride);
+  TORCH_CHECK(dilation >= 1 && dilation <= 65536, kOp,
+              ": dilation must be in [1, 65536], got ", dilation);
+  detail::check_coords(coords, kOp, "coords");
+  const bool given = out_coords.has_value() && out_coords->defined();
+  TORCH_CHECK(given || !transposed || stride == 1, kOp,
+              ": a transposed map with stride ", stride,
+              " needs out_coords (the finer coordinates it goes back to)");
+  const int64_t m = coords.size(0);
+  const int32_t* c = coords.data_ptr<int32_t>();
+
+  at::Tensor oc;
+  if (given) {
+    detail::check_coords(*out_coords, kOp, "out_coords");
+    oc = *out_coords;
+  } else if (stride > 1 && !transposed) {
+    oc = downsample(c, m, stride);
+  } else {
+    oc = coords;
+  }
+  const Geometry g = make_geometry(kernel, stride, dilation, transposed);
+  const int64_t mo = oc.size(0), k3 = g.k3;
+  at::Tensor counts = at::zeros({k3}, at::kLong);
+  if (m == 0 || mo == 0)
+    return {oc.is_same(coords) || given ? oc.clone() : oc, at::empty({0}, at::kInt),
+            at::empty({0}, at::kInt), counts};
+
+  hash::CoordHashTable table(
+      m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashInput,
+                                                      hash::CoordHashTable::capacity_for(m)));
+  detail::fill_coord_table(table, c, m, kOp, "coords");
+
+  const int32_t* o = oc.data_ptr<int32_t>();
+  int32_t* nb = detail::scratch<int32_t>(detail::ScratchSlot::kNeighbours, mo * k3);
+  const bool mirror = !transposed && stride == 1 && kernel % 2 == 1 && oc.is_same(coords);
+  // The schema promises fresh outputs (TorchScript's alias analysis relies on it).
+  if (oc.is_same(coords) || given) oc = oc.clone();
+  o = oc.data_ptr<int32_t>();
+  const int64_t centre = (k3 - 1) / 2;
+  if (mirror) {
+    // Mirrored entries are written by other rows' lookups, so the table starts empty.
+    at::parallel_for(0, mo, 4096, [&](int64_t begin, int64_t end) {
+      std::fill(nb + begin * k3, nb + end * k3, -1);
+    });
+    at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
+      for (int64_t r = begin; r < end; ++r) {
+        int32_t* row = nb + r * k3;
+        lookup_forward(table, g, o + 4 * r, centre, row);
+        row[centre] = static_cast<int32_t>(r);
+        for (int64_t k = 0; k < centre; ++k)
+          if (row[k] >= 0) nb[row[k] * k3 + (k3 - 1 - k)] = static_cast<int32_t>(r);
+      }
+    });
+  } else {
+    at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
+      for (int64_t r = begin; r < end; ++r) {
+        if (transposed)
+          lookup_transposed(table, g, o + 4 * r, nb + r * k3);
+        else
+          lookup_forward(table, g, o + 4 * r, k3, nb + r * k3);
+      }
+    });
+  }
+
+  // Compaction: counts per (chunk, offset), then each chunk writes its part of every offset.
+  const int64_t chunks = (mo + kChunk - 1) / kChunk;
+  std::vector<int64_t> pos(chunks * k3, 0);
+  at::parallel_for(0, chunks, 1, [&](int64_t cb, int64_t ce) {
+    for (int64_t ch = cb; ch < ce; ++ch) {
+      int64_t* cnt = pos.data() + ch * k3;
+      const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
+      for (int64_t r = lo; r < hi; ++r)
+        for (int64_t k = 0; k < k3; ++k) cnt[k] += nb[r * k3 + k] >= 0;
+    }
+  });
+  int64_t* cnt_out = counts.data_ptr<int64_t>();
+  int64_t total = 0;
+  for (int64_t k = 0; k < k3; ++k) {
+    for (int64_t ch = 0; ch < chunks; ++ch) {
+      const int64_t n = pos[ch * k3 + k];
+      pos[ch * k3 + k] = total;
+      total += n;
+      cnt_out[k] += n;
+    }
+  }
+  TORCH_CHECK(total < (int64_t{1} << 31), kOp, ": ", total,
+              " pairs do not fit the int32 index lists");
+  at::Tensor in_index = at::empty({total}, at::kInt);
+  at::Tensor out_index = at::empty({total}, at::kInt);
+  int32_t* ii = in_index.data_ptr<int32_t>();
+  int32_t* oi = out_index.data_ptr<int32_t>();
+  at::parallel_for(0, chunks, 1, [&](int64_t cb, int64_t ce) {
+    for (int64_t ch = cb; ch < ce; ++ch) {
+      const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
+      for (int64_t k = 0; k < k3; ++k) {
+        int64_t p = pos[ch * k3 + k];
+        for (int64_t r = lo; r < hi; ++r) {
+          const int32_t v = nb[r * k3 + k];
+          if (v >= 0) {
+            ii[p] = v;
+            oi[p] = static_cast<int32_t>(r);
+            ++p;
+          }
+        }
+      }
+    }
+  });
+  return {oc, in_index, out_index, counts};
+}
+
+TORCH_LIBRARY_IMPL(limoe, CPU, m) { m.impl("build_kernel_map", &build_kernel_map_cpu); }
+
+}  // namespace limoe::ops::cpu

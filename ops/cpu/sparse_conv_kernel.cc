@@ -1,0 +1,312 @@
+// CPU kernels of limoe::sparse_conv3d_mapped and its backward: gather -> GEMM -> scatter fused in
+// the register-tile kernel of tile_gemm.h. Parallel over blocks of destination rows (outputs for
+// the forward, inputs for the feature gradient): every destination element is one FMA chain over
+// (offset ascending, pair ascending), so results are bit-identical for any thread count and no
+// atomics are needed. Weight gradients go per (offset, fixed-size pair chunk) into private
+// partials that are added in chunk order. No BLAS call runs inside a parallel region (the
+// OpenBLAS-vs-OpenMP oversubscription trap of TOOLCHAIN.md §8).
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <torch/library.h>
+
+#include <algorithm>
+#include <atomic>
+#include <numeric>
+#include <vector>
+
+#include "ops/cpu/checks.h"
+#include "ops/cpu/kernels.h"
+#include "ops/cpu/scratch.h"
+#include "ops/cpu/tile_gemm.h"
+
+namespace limoe::ops::cpu {
+namespace {
+
+constexpr const char* kOp = "limoe::sparse_conv3d_mapped";
+constexpr int64_t kGroupRows = 24;        // pairs per tile_fma call (4 register tiles)
+constexpr int64_t kBlockBytes = 256 << 10;  // destination block kept in L2 across offsets
+
+// Pairs as int32 lists with offset segments, sorted by the destination within each segment.
+struct Pairs {
+  const int32_t* src = nullptr;
+  const int32_t* dst = nullptr;
+  std::vector<int64_t> start;  // [K^3 + 1]
+  at::Tensor keep_src, keep_dst;
+};
+
+at::Tensor as_int32(const at::Tensor& t) {
+  return t.scalar_type() == at::kInt ? t.contiguous() : t.to(at::kInt).contiguous();
+}
+
+// Validates the map against the row counts and orders each offset by destination (stable), so
+// the blocked kernels below can find a block's pairs by binary search.
+Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
+                 const at::Tensor& offset_counts, int64_t num_in, int64_t num_out, bool by_out) {
+  detail::check_index_dtype(in_index, kOp, "in_index");
+  detail::check_index_dtype(out_index, kOp, "out_index");
+  TORCH_CHECK(in_index.dim() == 1 && out_index.dim() == 1 &&
+                  in_index.numel() == out_index.numel(),
+              kOp, ": in_index and out_index must be [P] with the same P, got ",
+              detail::describe(in_index), " and ", detail::describe(out_index));
+  detail::check_dtype(offset_counts, kOp, "offset_counts", at::kLong);
+  TORCH_CHECK(offset_counts.dim() == 1, kOp, ": offset_counts must be [K^3], got ",
+              detail::describe(offset_counts));
+  // Range checks before narrowing int64 lists to int32.
+  const int64_t p_total = in_index.numel();
+  auto check_range = [&](const at::Tensor& t, int64_t limit, const char* name) {
+    if (p_total == 0) return;
+    const int64_t lo = t.min().item<int64_t>(), hi = t.max().item<int64_t>();
+    if (lo >= 0 && hi < limit) return;
+    const at::Tensor bad = at::nonzero((t < 0).logical_or(t >= limit)).view(-1);
+    const int64_t p = bad[0].item<int64_t>();
+    TORCH_CHECK(false, kOp, ": ", name, "[", p, "] = ", t[p].item<int64_t>(), " is outside [0, ",
+                limit, ")");
+  };
+  check_range(in_index, num_in, "in_index (rows of feats)");
+  check_range(out_index, num_out, "out_index (num_out)");
+
+  Pairs pr;
+  const at::Tensor counts = offset_counts.contiguous();
+  const int64_t k3 = counts.numel();
+  pr.start.assign(k3 + 1, 0);
+  const int64_t* cp = counts.data_ptr<int64_t>();
+  for (int64_t k = 0; k < k3; ++k) {
+    TORCH_CHECK(cp[k] >= 0, kOp, ": offset_counts[", k, "] = ", cp[k], " is negative");
+    pr.start[k + 1] = pr.start[k] + cp[k];
+  }
+  TORCH_CHECK(pr.start[k3] == p_total, kOp, ": offset_counts sum to ", pr.start[k3], " but ",
+              p_total, " pairs are given");
+  at::Tensor src = as_int32(by_out ? in_index : out_index);
+  at::Tensor dst = as_int32(by_out ? out_index : in_index);
+  const int32_t* s = src.data_ptr<int32_t>();
+  const int32_t* d = dst.data_ptr<int32_t>();
+  std::vector<char> sorted(k3, 1);
+  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
+    for (int64_t k = kb; k < ke; ++k)
+      sorted[k] = std::is_sorted(d + pr.start[k], d + pr.start[k + 1]);
+  });
+  if (std::find(sorted.begin(), sorted.end(), 0) != sorted.end()) {
+    at::Tensor s2 = src.clone(), d2 = dst.clone();
+    int32_t* ss = s2.data_ptr<int32_t>();
+    int32_t* dd = d2.data_ptr<int32_t>();
+    at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
+      std::vector<int64_t> order;
+      for (int64_t k = kb; k < ke; ++k) {
+        if (sorted[k]) continue;
+        const int64_t lo = pr.start[k], hi = pr.start[k + 1];
+        order.resize(hi - lo);
+        std::iota(order.begin(), order.end(), lo);
+        std::stable_sort(order.begin(), order.end(),
+                         [&](int64_t a, int64_t b) { return d[a] < d[b]; });
+        for (int64_t p = lo; p < hi; ++p) {
+          ss[p] = s[order[p - lo]];
+          dd[p] = d[order[p - lo]];
+        }
+      }
+    });
+    src = s2;
+    dst = d2;
+  }
+  pr.keep_src = src;
+  pr.keep_dst = dst;
+  pr.src = src.data_ptr<int32_t>();
+  pr.dst = dst.data_ptr<int32_t>();
+  return pr;
+}
+
+// dst[d] += src[s] x B_k for every pair (s -> d) of every offset k, with B_k packed (tile_gemm.h)
+// at packed + k * panel_size. Blocks of destination rows run in parallel; each block walks the
+// offsets in order and finds its pairs by binary search.
+template <typename T>
+void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_rows,
+                         int64_t dst_cols, const T* packed, int64_t panel_size, const Pairs& pr) {
+  const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
+  int64_t block = std::max<int64_t>(16, kBlockBytes / std::max<int64_t>(1, dst_cols * sizeof(T)));
+  // Enough blocks to balance threads; the result does not depend on the block size.
+  block = std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
+  const int64_t blocks = (dst_rows + block - 1) / block;
+  at::parallel_for(0, blocks, 1, [&](int64_t bb, int64_t be) {
+    const T* a_rows[kGroupRows];
+    T* c_rows[kGroupRows];
+    for (int64_t b = bb; b < be; ++b) {
+      const int32_t lo = static_cast<int32_t>(b * block);
+      const int32_t hi = static_cast<int32_t>(std::min(dst_rows, (b + 1) * block));
+      for (int64_t k = 0; k < k3; ++k) {
+        const int32_t* seg_begin = pr.dst + pr.start[k];
+        const int32_t* seg_end = pr.dst + pr.start[k + 1];
+        if (seg_begin == seg_end) continue;
+        const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
+        const int32_t* last = std::lower_bound(first, seg_end, hi);
+        const T* panel = packed + k * panel_size;
+        int64_t rows = 0;
+        for (const int32_t* q = first; q < last; ++q) {
+          const int64_t p = q - pr.dst;
+          // A repeated destination (hand-made maps only) starts a new call: C rows must not
+          // alias inside one tile_fma.
+          if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
+            tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
+            rows = 0;
+          }
+          a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
+          c_rows[rows] = dst + static_cast<int64_t>(*q) * dst_cols;
+          ++rows;
+        }
+        if (rows > 0) tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
+      }
+    }
+  });
+}
+
+// Packs W[k] (k < k3, each [rows, cols] row-major) or its transpose for tile_fma.
+template <typename T>
+const T* pack_weights(const T* w, int64_t k3, int64_t rows, int64_t cols, bool transpose,
+                      int64_t& panel_size) {
+  const int64_t kdim = transpose ? cols : rows;
+  const int64_t ncols = transpose ? rows : cols;
+  panel_size = packed_b_size<T>(kdim, ncols);
+  T* packed = detail::scratch<T>(detail::ScratchSlot::kPackedWeight, k3 * panel_size);
+  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
+    for (int64_t k = kb; k < ke; ++k) {
+      const T* wk = w + k * rows * cols;
+      if (transpose)
+        pack_b_transposed(wk, cols, kdim, ncols, packed + k * panel_size);
+      else
+        pack_b(wk, cols, kdim, ncols, packed + k * panel_size);
+    }
+  });
+  return packed;
+}
+
+// gw[k] = sum over pairs (i -> o) of offset k of feats[i]^T grad[o]. Tasks are (offset, chunk of
+// a fixed number of pairs); the first chunk of an offset writes gw[k], later ones private
+// partials that are then added in chunk order.
+template <typename T>
+void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, const Pairs& pr,
+                 T* gw) {
+  const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
+  const int64_t chunk = std::max<int64_t>(4096, cin * cout / 4);
+  constexpr int64_t kSub = 256;  // pairs gathered at once (A and B packs stay in L2)
+  struct Task {
+    int64_t k, begin, end, partial;  // partial < 0: write into gw[k]
+  };
+  std::vector<Task> tasks;
+  int64_t partials = 0;
+  for (int64_t k = 0; k < k3; ++k)
+    for (int64_t p = pr.start[k]; p < pr.start[k + 1]; p += chunk)
+      tasks.push_back({k, p, std::min(p + chunk, pr.start[k + 1]),
+                       p == pr.start[k] ? -1 : partials++});
+  const int64_t wsize = cin * cout;
+  T* part = detail::scratch<T>(detail::ScratchSlot::kGradPartial, std::max<int64_t>(1, partials * wsize));
+  std::fill(part, part + partials * wsize, T(0));
+  const int64_t ntasks = static_cast<int64_t>(tasks.size());
+  at::parallel_for(0, ntasks, 1, [&](int64_t tb, int64_t te) {
+    T* a_pack = detail::scratch<T>(detail::ScratchSlot::kPackA, kSub * cin);
+    T* b_pack = detail::scratch<T>(detail::ScratchSlot::kPackB, packed_b_size<T>(kSub, cout));
+    std::vector<const T*> a_rows(cin), b_rows(kSub);
+    std::vector<T*> c_rows(cin);
+    for (int64_t t = tb; t < te; ++t) {
+      const Task& task = tasks[t];
+      T* c = task.partial < 0 ? gw + task.k * wsize : part + task.partial * wsize;
+      for (int64_t i = 0; i < cin; ++i) {
+        a_rows[i] = a_pack + i;
+        c_rows[i] = c + i * cout;
+      }
+      for (int64_t p0 = task.begin; p0 < task.end; p0 += kSub) {
+        const int64_t n = std::min(kSub, task.end - p0);
+        for (int64_t r = 0; r < n; ++r) {
+          const T* row = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
+          std::copy(row, row + cin, a_pack + r * cin);
+          b_rows[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
+        }
+        pack_b_rows(b_rows.data(), n, cout, b_pack);
+        tile_fma(cin, a_rows.data(), cin, b_pack, n, c_rows.data(), cout);
+      }
+    }
+  });
+  if (partials == 0) return;
+  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
+    for (int64_t k = kb; k < ke; ++k) {
+      T* dstk = gw + k * wsize;
+      for (const Task& task : tasks) {
+        if (task.k != k || task.partial < 0) continue;
+        const T* src = part + task.partial * wsize;
+        for (int64_t e = 0; e < wsize; ++e) dstk[e] += src[e];
+      }
+    }
+  });
+}
+
+void check_conv_args(const at::Tensor& feats, const at::Tensor& weight,
+                     const at::Tensor& offset_counts, int64_t num_out) {
+  detail::check_shape(feats, kOp, "feats", {-1, -1});
+  detail::check_floating(feats, kOp, "feats");
+  detail::check_shape(weight, kOp, "weight", {-1, feats.size(1), -1});
+  TORCH_CHECK(weight.scalar_type() == feats.scalar_type(), kOp, ": weight dtype ",
+              weight.scalar_type(), " differs from feats dtype ", feats.scalar_type());
+  TORCH_CHECK(offset_counts.defined() && offset_counts.dim() == 1 &&
+                  offset_counts.size(0) == weight.size(0),
+              kOp, ": offset_counts must be [K^3 = weight.size(0) = ", weight.size(0), "], got ",
+              detail::describe(offset_counts));
+  TORCH_CHECK(num_out >= 0, kOp, ": num_out must be >= 0, got ", num_out);
+}
+
+}  // namespace
+
+at::Tensor sparse_conv3d_mapped_cpu(const at::Tensor& feats, const at::Tensor& weight,
+                                    const at::Tensor& in_index, const at::Tensor& out_index,
+                                    const at::Tensor& offset_counts, int64_t num_out) {
+  check_conv_args(feats, weight, offset_counts, num_out);
+  const Pairs pr = make_pairs(in_index, out_index, offset_counts, feats.size(0), num_out, true);
+  const int64_t cin = feats.size(1), cout = weight.size(2), k3 = weight.size(0);
+  at::Tensor out = at::zeros({num_out, cout}, feats.options());
+  if (pr.start[k3] == 0 || cin == 0 || cout == 0) return out;
+  const at::Tensor f = feats.contiguous(), w = weight.contiguous();
+  AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_mapped", [&] {
+    int64_t panel = 0;
+    const scalar_t* packed = pack_weights(w.data_ptr<scalar_t>(), k3, cin, cout, false, panel);
+    gather_gemm_scatter(f.data_ptr<scalar_t>(), cin, out.data_ptr<scalar_t>(), num_out, cout,
+                        packed, panel, pr);
+  });
+  return out;
+}
+
+std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
+    const at::Tensor& grad_out, const at::Tensor& feats, const at::Tensor& weight,
+    const at::Tensor& in_index, const at::Tensor& out_index, const at::Tensor& offset_counts,
+    bool need_feats, bool need_weight) {
+  const int64_t n = feats.size(0), cin = feats.size(1), cout = weight.size(2);
+  const int64_t k3 = weight.size(0), num_out = grad_out.size(0);
+  TORCH_CHECK(grad_out.dim() == 2 && grad_out.size(1) == cout, kOp,
+              ": grad_out must be [num_out, Cout], got ", detail::describe(grad_out));
+  const at::Tensor g = grad_out.to(feats.scalar_type()).contiguous();
+  const at::Tensor f = feats.contiguous(), w = weight.contiguous();
+  at::Tensor grad_feats, grad_weight;
+  if (need_feats) {
+    grad_feats = at::zeros({n, cin}, feats.options());
+    const Pairs pr = make_pairs(in_index, out_index, offset_counts, n, num_out, false);
+    if (pr.start[k3] > 0 && cin > 0 && cout > 0) {
+      AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_grad_feats", [&] {
+        int64_t panel = 0;
+        const scalar_t* packed =
+            pack_weights(w.data_ptr<scalar_t>(), k3, cin, cout, true, panel);
+        gather_gemm_scatter(g.data_ptr<scalar_t>(), cout, grad_feats.data_ptr<scalar_t>(), n,
+                            cin, packed, panel, pr);
+      });
+    }
+  }
+  if (need_weight) {
+    grad_weight = at::zeros({k3, cin, cout}, weight.options());
+    const Pairs pr = make_pairs(in_index, out_index, offset_counts, n, num_out, true);
+    if (pr.start[k3] > 0 && cin > 0 && cout > 0) {
+      AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_grad_weight", [&] {
+        weight_grad(f.data_ptr<scalar_t>(), cin, g.data_ptr<scalar_t>(), cout, pr,
+                    grad_weight.data_ptr<scalar_t>());
+      });
+    }
+  }
+  return {grad_feats, grad_weight};
+}
+
+TORCH_LIBRARY_IMPL(limoe, CPU, m) { m.impl("sparse_conv3d_mapped", &sparse_conv3d_mapped_cpu); }
+
+}  // namespace limoe::ops::cpu
