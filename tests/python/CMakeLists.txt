@@ -1,1 +1,13 @@
-# Python interop tests (Debian python3-torch at /usr/bin/python3): added by the ops work.
+# Python interop tests: Debian's python3-torch (/usr/bin/python3, not the pyenv python on PATH)
+# loads liblimoe_ops with torch.ops.load_library and checks every op against pure-PyTorch
+# references and torch.autograd.gradcheck. A missing torch is a failure, not a skip: python3-torch
+# is a declared dependency (scripts/install_deps.sh).
+if(DEFINED Python3_EXECUTABLE AND Python3_EXECUTABLE)
+  set(_limoe_python "${Python3_EXECUTABLE}")
+else()
+  set(_limoe_python /usr/bin/python3)
+endif()
+set(LIMOE_TEST_PYTHON "${_limoe_python}" CACHE FILEPATH "Python with torch for tests/python")
+add_test(NAME python.ops
+  COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_ops.py $<TARGET_FILE:limoe_ops>)
+set_tests_properties(python.ops PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
