@@ -22,8 +22,8 @@ at::Tensor lovasz_softmax_from_probs(const at::Tensor& probs, const at::Tensor& 
 // The same on logits: softmax over dim 1 first (what a caller holding raw head outputs wants).
 at::Tensor lovasz_softmax(const at::Tensor& logits, const at::Tensor& labels, int64_t ignore_index);
 
-// The gradient weights w of one sorted indicator column: gt_sorted [M] or [M, K] floating
-// (each column sorted by its errors, descending) -> same shape. Exposed for tests.
+// The gradient weights w of sorted indicators: gt_sorted [M] or [K, M] floating (each row
+// sorted by its errors, descending) -> same shape. Exposed for tests.
 at::Tensor lovasz_grad(const at::Tensor& gt_sorted);
 
 }  // namespace limoe::stages::losses
