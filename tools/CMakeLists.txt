@@ -1,6 +1,9 @@
 # limoe_train: the one binary (CLI11 subcommands). Each subcommand lives in its own command_*.cc.
 add_executable(limoe_train
   limoe_train.cpp
+  command_bench.cc
+  command_data.cc
+  command_demo.cc
   command_info.cc
 )
 # --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,

@@ -17,6 +17,9 @@ struct GlobalOptions {
   std::function<void()> action;
 };
 
-void register_info_commands(CLI::App& app, GlobalOptions& global);   // version info
+void register_info_commands(CLI::App& app, GlobalOptions& global);   // info
+void register_data_commands(CLI::App& app, GlobalOptions& global);   // generate, inspect
+void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench data
+void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo
 
 }  // namespace limoe::tools

@@ -6,6 +6,9 @@
 
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
+#include "limoe/io/atomic_file.h"
+
+#include <nlohmann/json.hpp>
 
 namespace limoe::data {
 namespace {
@@ -49,6 +52,23 @@ std::string find_nuscenes_version(const fs::path& root) {
   throw std::runtime_error(root.string() + ": several table folders (" + all + " ); choose one with --version");
 }
 
+// <root>/dataset.json (written by `limoe_train generate`), or an empty object.
+nlohmann::json read_manifest(const fs::path& root) {
+  const fs::path manifest = root / kDatasetManifest;
+  if (!fs::exists(manifest)) return nlohmann::json::object();
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(io::read_file(manifest.string()));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(manifest.string() + ": invalid JSON: " + e.what());
+  }
+  if (!j.is_object() || (j.contains("label_map") && !j["label_map"].is_string()) ||
+      (j.contains("camera_channels") && !j["camera_channels"].is_array()))
+    throw std::runtime_error(manifest.string() +
+                             ": expected an object with a string \"label_map\" and a list \"camera_channels\"");
+  return j;
+}
+
 }  // namespace
 
 std::vector<std::string> Dataset::ids() const {
@@ -74,12 +94,14 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
                                "pass --layout kitti|nuscenes");
   }
   const bool no_cameras = spec.cameras.size() == 1 && spec.cameras[0] == "none";
+  const nlohmann::json manifest = read_manifest(root);
+  const std::string manifest_map = manifest.value("label_map", "");
   if (layout == "kitti") {
     KittiOptions o;
     o.root = spec.root;
     o.sequences = spec.sequences;
     o.label_dir = spec.label_dir;
-    o.label_map = spec.label_map.empty() ? "semantickitti" : spec.label_map;
+    o.label_map = !spec.label_map.empty() ? spec.label_map : !manifest_map.empty() ? manifest_map : "semantickitti";
     o.load_labels = spec.load_labels;
     o.load_images = spec.load_images;
     if (no_cameras) o.cameras.clear();
@@ -90,11 +112,12 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
     NuScenesOptions o;
     o.root = spec.root;
     o.version = spec.version.empty() ? find_nuscenes_version(root) : spec.version;
-    o.label_map = spec.label_map.empty() ? "nuscenes" : spec.label_map;
+    o.label_map = !spec.label_map.empty() ? spec.label_map : !manifest_map.empty() ? manifest_map : "nuscenes";
     o.load_labels = spec.load_labels;
     o.load_images = spec.load_images;
     if (no_cameras) o.cameras.clear();
     else if (!spec.cameras.empty()) o.cameras = spec.cameras;
+    else if (manifest.contains("camera_channels")) o.cameras = manifest["camera_channels"].get<std::vector<std::string>>();
     return std::make_unique<NuScenesAdapter>(std::move(o));
   }
   throw std::invalid_argument("open_dataset: unknown layout '" + layout + "' (auto, kitti, nuscenes)");

@@ -22,10 +22,14 @@ class Dataset {
   std::vector<std::string> ids() const;
 };
 
+// Optional file at a dataset root: {"label_map": "<name or path>", ...}; `generate` writes it so
+// that a synthetic dataset opens with its own label map.
+inline constexpr const char* kDatasetManifest = "dataset.json";
+
 struct DatasetSpec {
   std::string root;
   std::string layout = "auto";      // auto | kitti | nuscenes
-  std::string label_map;            // "" = the layout's default (semantickitti / nuscenes)
+  std::string label_map;            // "" = <root>/dataset.json's, else the layout's default
   std::vector<std::string> sequences;  // kitti only; empty = all
   std::string label_dir = "labels";    // kitti only
   std::string version = "";            // nuscenes only; "" = the only v1.0-* folder present

@@ -1,7 +1,37 @@
 # Tool tests: run the real limoe_train binary and check exit codes and messages.
-add_test(NAME tool.version COMMAND limoe_train --version)
-set_tests_properties(tool.version PROPERTIES PASS_REGULAR_EXPRESSION "blas OpenBLAS")
-add_test(NAME tool.help COMMAND limoe_train --help)
-set_tests_properties(tool.help PROPERTIES PASS_REGULAR_EXPRESSION "Subcommands")
-add_test(NAME tool.unknown_subcommand COMMAND limoe_train no-such-command)
-set_tests_properties(tool.unknown_subcommand PROPERTIES WILL_FAIL TRUE)
+set(CHECK ${CMAKE_CURRENT_SOURCE_DIR}/check_output.sh)
+set(SCRATCH ${PROJECT_BINARY_DIR}/test_scratch/tools)
+set(FX ${LIMOE_FIXTURES_DIR})
+
+# limoe_tool_test(name ok|fail "text" args...): limoe_train args... must succeed/fail and print text.
+function(limoe_tool_test name expect text)
+  add_test(NAME tool.${name} COMMAND bash ${CHECK} ${expect} "${text}" -- $<TARGET_FILE:limoe_train> ${ARGN})
+  set_tests_properties(tool.${name} PROPERTIES TIMEOUT 300)
+endfunction()
+
+limoe_tool_test(version ok "blas OpenBLAS" --version)
+limoe_tool_test(help ok "Subcommands" --help)
+limoe_tool_test(unknown_subcommand fail "no-such-command" no-such-command)
+foreach(sub generate inspect demo info)
+  limoe_tool_test(help_${sub} ok "--help" ${sub} --help)
+endforeach()
+limoe_tool_test(help_bench_data ok "--scans" bench data --help)
+
+# generate -> inspect round trip (small), and JSON output with the synthetic label map found by
+# the dataset.json manifest.
+limoe_tool_test(generate ok "wrote 2 nuscenes-like scans" generate --out ${SCRATCH}/gen --scans 2 --seed 1)
+limoe_tool_test(inspect_generated ok "\"scans\": 2" inspect ${SCRATCH}/gen --json)
+set_tests_properties(tool.inspect_generated PROPERTIES DEPENDS tool.generate)
+limoe_tool_test(generate_nuscenes ok "nuscenes layout" generate --out ${SCRATCH}/gen_nus --scans 2 --layout nuscenes --cameras 2)
+limoe_tool_test(inspect_generated_nuscenes ok "CAM_FRONT" inspect ${SCRATCH}/gen_nus)
+set_tests_properties(tool.inspect_generated_nuscenes PROPERTIES DEPENDS tool.generate_nuscenes)
+
+# real fixtures
+limoe_tool_test(inspect_kitti_fixture ok "\"points\": 373751" inspect ${FX}/squeezesegv3/sample_data --label-dir velodyne --cameras none --json)
+limoe_tool_test(inspect_scan_file ok "34688" inspect ${FX}/mmdet3d/demo/data/nuscenes/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin)
+
+# bad input: clear message naming the path, non-zero exit
+limoe_tool_test(inspect_missing fail "no/such/folder" inspect ${SCRATCH}/no/such/folder)
+limoe_tool_test(inspect_no_calib fail "calib.txt" inspect ${FX}/squeezesegv3/sample_data --label-dir velodyne)
+limoe_tool_test(generate_bad_preset fail "moon-like" generate --out ${SCRATCH}/bad --preset moon-like --scans 1)
+limoe_tool_test(generate_bad_layout fail "--layout" generate --out ${SCRATCH}/bad2 --layout zip --scans 1)
