@@ -50,6 +50,28 @@ list(APPEND LIMOE_CORE_SOURCES
   data/synthetic_writer_nuscenes.cc
 )
 
+# --- corruptions ---
+list(APPEND LIMOE_CORE_SOURCES
+  corrupt/beam_missing.cc
+  corrupt/corrupt_dataset.cc
+  corrupt/corruption.cc
+  corrupt/corruption_registry.cc
+  corrupt/cross_sensor.cc
+  corrupt/crosstalk.cc
+  corrupt/fog.cc
+  corrupt/fog_tables.cc
+  corrupt/incomplete_echo.cc
+  corrupt/laser_calibration.cc
+  corrupt/laser_model.cc
+  corrupt/motion_blur.cc
+  corrupt/snow.cc
+  corrupt/snow_particles.cc
+  corrupt/wet_ground.cc
+  metrics/robustness.cc
+)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/robustness DESTINATION share/limoe/configs
+  FILES_MATCHING PATTERN "*.json")
+
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})
 target_include_directories(limoe_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

@@ -26,5 +26,14 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_synthetic_support.cc
   data/test_synthetic_world.cc
 )
+# --- corruptions ---
+list(APPEND LIMOE_TEST_SOURCES
+  corrupt/corrupt_test_support.cc
+  corrupt/test_corrupt_dataset.cc
+  corrupt/test_registry.cc
+  corrupt/test_robustness.cc
+  corrupt/test_sensor_corruptions.cc
+  corrupt/test_weather_corruptions.cc
+)
 limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
 target_link_libraries(limoe_tests PRIVATE limoe_core)

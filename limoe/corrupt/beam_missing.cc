@@ -1,0 +1,54 @@
+// Beam missing: drop every point whose ring is among N beam ids drawn with replacement.
+#include "limoe/corrupt/beam_missing.h"
+
+#include <stdexcept>
+
+#include "limoe/corrupt/random.h"
+
+namespace limoe::corrupt {
+
+BeamMissingParams beam_missing_params(Benchmark benchmark, Severity severity) {
+  const int s = static_cast<int>(severity);
+  if (benchmark == Benchmark::kNuScenesC) {
+    static constexpr int64_t kDraws[kNumSeverities] = {8, 16, 24};
+    return BeamMissingParams{kDraws[s], 2, 28};
+  }
+  static constexpr int64_t kDraws[kNumSeverities] = {16, 32, 48};
+  return BeamMissingParams{kDraws[s], 4, 58};
+}
+
+std::vector<int64_t> beam_missing_draws(const BeamMissingParams& params, uint64_t seed) {
+  if (params.num_draws < 0 || params.last_beam < params.first_beam)
+    throw std::invalid_argument("beam_missing: need num_draws >= 0 and first_beam <= last_beam");
+  Rng rng(seed);
+  std::vector<int64_t> draws(static_cast<size_t>(params.num_draws));
+  for (auto& d : draws) d = rng.integer(params.first_beam, params.last_beam);
+  return draws;
+}
+
+TrackedScan beam_missing(const data::Scan& scan, Severity severity, uint64_t seed, const CorruptionContext& context) {
+  return beam_missing_with(scan, beam_missing_params(context.benchmark, severity), seed, context);
+}
+
+TrackedScan beam_missing_with(const data::Scan& scan, const BeamMissingParams& params, uint64_t seed,
+                              const CorruptionContext& context) {
+  const std::vector<float> p = detail::points_buffer(scan, "beam_missing");
+  const std::vector<int64_t> rings = detail::rings_of(scan, context);
+  std::vector<uint8_t> drop(static_cast<size_t>(params.last_beam + 1), 0);
+  for (int64_t b : beam_missing_draws(params, seed)) drop[static_cast<size_t>(b)] = 1;
+  std::vector<float> out;
+  std::vector<int64_t> source;
+  out.reserve(p.size());
+  source.reserve(rings.size());
+  for (size_t i = 0; i < rings.size(); ++i) {
+    const int64_t r = rings[i];
+    if (r >= 0 && r < static_cast<int64_t>(drop.size()) && drop[static_cast<size_t>(r)]) continue;
+    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
+    source.push_back(static_cast<int64_t>(i));
+  }
+  const size_t m = source.size();
+  return detail::assemble(scan, std::move(out), std::move(source), std::vector<uint8_t>(m, 0), context,
+                          "beam_missing", &rings);
+}
+
+}  // namespace limoe::corrupt
