@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <memory>
 #include <string>
 #include <vector>
@@ -30,6 +31,13 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// CPU time of this thread [ms]: on a shared machine it is far less noisy than wall time.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
 
 }  // namespace
 
@@ -75,28 +83,33 @@ int main(int argc, char** argv) {
                   ms_since(t0));
     }
 
-    std::printf("\n%-16s %-9s %10s %10s %10s   %s\n", "corruption", "severity", "ms/scan", "points", "ignored",
-                "parameters");
-    double total = 0;
+    std::printf("\n%-16s %-9s %10s %10s %10s %10s   %s\n", "corruption", "severity", "wall ms", "cpu ms", "points",
+                "ignored", "parameters");
+    double total = 0, total_cpu = 0;
     for (const std::string& name : cr::corruption_names()) {
       for (cr::Severity s : cr::all_severities()) {
-        std::vector<double> times;
+        std::vector<double> times, cpu;
         cr::TrackedScan out;
         for (int r = 0; r < repeats; ++r) {
           t0 = Clock::now();
+          const double c0 = thread_cpu_ms();
           out = cr::apply_corruption_tracked(name, scan, s, 1205 + r, ctx);
+          cpu.push_back(thread_cpu_ms() - c0);
           times.push_back(ms_since(t0));
         }
         std::sort(times.begin(), times.end());
-        const double med = times[times.size() / 2];
+        std::sort(cpu.begin(), cpu.end());
+        const double med = times[times.size() / 2], med_cpu = cpu[cpu.size() / 2];
         total += med;
+        total_cpu += med_cpu;
         const long long moved = out.moved.sum().item<int64_t>();
-        std::printf("%-16s %-9s %10.2f %10lld %10lld   %s\n", name.c_str(), cr::severity_name(s).c_str(), med,
+        std::printf("%-16s %-9s %10.2f %10.2f %10lld %10lld   %s\n", name.c_str(), cr::severity_name(s).c_str(), med, med_cpu,
                     static_cast<long long>(out.scan.num_points()), moved,
                     cr::describe_setting(name, s, cr::Benchmark::kSemanticKittiC).c_str());
       }
     }
-    std::printf("\nall 24 settings: %.1f ms per scan (sum of medians)\n", total);
+    std::printf("\nall 24 settings: %.1f ms wall, %.1f ms cpu per scan (sums of medians); points/ignored: last repeat\n",
+                total, total_cpu);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_corruptions: %s\n", e.what());
     return 1;

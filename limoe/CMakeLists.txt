@@ -71,6 +71,8 @@ list(APPEND LIMOE_CORE_SOURCES
 )
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/robustness DESTINATION share/limoe/configs
   FILES_MATCHING PATTERN "*.json")
+# robustness.cc looks up the shipped baselines in the source tree (find_robustness_baseline).
+set_source_files_properties(metrics/robustness.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})
 target_include_directories(limoe_core PUBLIC

@@ -27,6 +27,14 @@ struct RobustnessBaseline {
 //        "corruptions": {"fog": {"light", "moderate", "heavy", "average"} ...}}; every corruption
 // needs "average" or all three severities. Unknown keys are errors naming the JSON path.
 RobustnessBaseline load_robustness_baseline(const std::string& path);
+
+// A baseline file by path (anything with '/' or ending in ".json") or by name: "<name>.json" or
+// "baseline_<name>.json" in $LIMOE_ROBUSTNESS_DIR, <source>/configs/robustness and
+// <exe>/../share/limoe/configs/robustness. Throws listing the places tried.
+std::string find_robustness_baseline(const std::string& name_or_path);
+// The shipped MinkUNet-18 baseline of a benchmark ("semantickitti-c", "nuscenes-c", "wod-c"),
+// e.g. "minkunet18-cr1.0_semantickitti-c" (a name for find_robustness_baseline).
+std::string default_robustness_baseline(const std::string& benchmark);
 RobustnessBaseline parse_robustness_baseline(const std::string& json_text, const std::string& origin);
 
 struct CorruptionRobustness {

@@ -30,6 +30,7 @@ list(APPEND LIMOE_TEST_SOURCES
 list(APPEND LIMOE_TEST_SOURCES
   corrupt/corrupt_test_support.cc
   corrupt/test_corrupt_dataset.cc
+  corrupt/test_nuscenes_corruptions.cc
   corrupt/test_registry.cc
   corrupt/test_robustness.cc
   corrupt/test_sensor_corruptions.cc

@@ -20,8 +20,10 @@ double round2(double v) { return std::round(v * 100.0) / 100.0; }
 TEST_CASE("the paper's Random row reproduces against the nuScenes-C MinkUNet-18 baseline", "[corrupt][robustness]") {
   // LiMoE Table (Out-of-distribution robustness, nuScenes-C), "Full / Random": mCE 112.20, mRR 72.57.
   // Clean mIoU 74.66 is the Random full-label nuScenes result of the paper's main table.
-  const auto base = load_robustness_baseline(
-      limoe::test::source_path("configs/robustness/baseline_minkunet18-cr1.0_nuscenes-c.json").string());
+  const std::string path =
+      limoe::metrics::find_robustness_baseline(limoe::metrics::default_robustness_baseline("nuscenes-c"));
+  CHECK(path == limoe::test::source_path("configs/robustness/baseline_minkunet18-cr1.0_nuscenes-c.json").string());
+  const auto base = load_robustness_baseline(path);
   CHECK(base.clean == 75.76);
   const std::map<std::string, std::vector<double>> random = {
       {"fog", {62.96}},          {"wet_ground", {70.65}},   {"snow", {55.48}},
@@ -82,4 +84,7 @@ TEST_CASE("robustness baseline files are checked", "[corrupt][robustness]") {
   CHECK(frac.average_of("fog") == Approx(25.0));
   CHECK_THROWS_WITH(frac.average_of("snow"), Catch::Contains("snow"));
   CHECK_THROWS_WITH(load_robustness_baseline("/nonexistent/base.json"), Catch::Contains("/nonexistent/base.json"));
+  CHECK_THROWS_WITH(limoe::metrics::find_robustness_baseline("no-such-baseline"), Catch::Contains("no-such-baseline"));
+  CHECK(limoe::metrics::find_robustness_baseline("x/y.json") == "x/y.json");
+  CHECK_THROWS_WITH(limoe::metrics::default_robustness_baseline("kitti-c"), Catch::Contains("kitti-c"));
 }
