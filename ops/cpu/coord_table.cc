@@ -8,6 +8,12 @@
 
 namespace limoe::ops::detail {
 
+void clear_parallel(hash::CoordHashTable& table) {
+  at::parallel_for(0, table.capacity(), 1 << 16, [&](int64_t begin, int64_t end) {
+    table.clear_slots(begin, end);
+  });
+}
+
 void fill_coord_table(hash::CoordHashTable& table, const int32_t* c, int64_t m, const char* op,
                       const char* name) {
   // Which of two equal rows wins the slot depends on timing, so duplicates are collected and

@@ -37,8 +37,8 @@ std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_co
   const at::Tensor bt = batch.contiguous();
   const int64_t* b = bt.data_ptr<int64_t>();
   hash::CoordHashTable table(
-      m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashInput,
-                                                      hash::CoordHashTable::capacity_for(m)));
+      m, detail::scratch_bytes(detail::ScratchSlot::kHashInput, hash::CoordHashTable::storage_bytes(m)), false);
+  detail::clear_parallel(table);
   detail::fill_coord_table(table, voxel_coords.data_ptr<int32_t>(), m, kOp, "voxel_coords");
 
   const at::Tensor pts = points.contiguous();

@@ -36,8 +36,8 @@ inline bool fits3(int64_t x, int64_t y, int64_t z) {
 // unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z).
 at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
   hash::CoordHashTable dedup(
-      m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashOutput,
-                                                      hash::CoordHashTable::capacity_for(m)));
+      m, detail::scratch_bytes(detail::ScratchSlot::kHashOutput, hash::CoordHashTable::storage_bytes(m)), false);
+  detail::clear_parallel(dedup);
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
     for (int64_t r = begin; r < end; ++r) {
       const int32_t* q = c + 4 * r;
@@ -47,9 +47,8 @@ at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
   });
   std::vector<uint64_t> keys;
   keys.reserve(m);
-  const hash::CoordHashTable::Slot* slots = dedup.slots();
   for (int64_t i = 0; i < dedup.capacity(); ++i)
-    if (slots[i].key != hash::kEmptyKey) keys.push_back(slots[i].key);
+    if (dedup.key_at(i) != hash::kEmptyKey) keys.push_back(dedup.key_at(i));
   hash::sort_keys(keys);
   const int64_t mo = static_cast<int64_t>(keys.size());
   at::Tensor out = at::empty({mo, 4}, at::kInt);
@@ -87,26 +86,24 @@ Geometry make_geometry(int64_t kernel, int64_t stride, int64_t dilation, bool tr
   return g;
 }
 
-// Neighbour table row of output o, non-transposed: nb[k] = input at s*o + d_k, or -1.
-// With `half`, only offsets below the centre are looked up (the caller mirrors them).
-inline void lookup_forward(const hash::CoordHashTable& table, const Geometry& g, const int32_t* q,
-                           int64_t kmax, int32_t* nb) {
+// Candidate keys of output q for offsets k < kmax, non-transposed: the input at s*q + d_k, or
+// kEmptyKey where that position cannot be packed (so it cannot hold a voxel).
+inline void keys_forward(const Geometry& g, const int32_t* q, int64_t kmax, uint64_t* keys) {
   const int64_t bx = g.stride * q[1], by = g.stride * q[2], bz = g.stride * q[3];
   if (fits3(bx + g.dmin, by + g.dmin, bz + g.dmin) &&
       fits3(bx + g.dmax, by + g.dmax, bz + g.dmax)) {
     const uint64_t base = hash::pack(q[0], bx, by, bz);
-    for (int64_t k = 0; k < kmax; ++k) nb[k] = table.find(base + g.key_delta[k]);
+    for (int64_t k = 0; k < kmax; ++k) keys[k] = base + g.key_delta[k];
     return;
   }
   for (int64_t k = 0; k < kmax; ++k) {
     const int64_t x = bx + g.delta[k][0], y = by + g.delta[k][1], z = bz + g.delta[k][2];
-    nb[k] = fits3(x, y, z) ? table.find(hash::pack(q[0], x, y, z)) : -1;
+    keys[k] = fits3(x, y, z) ? hash::pack(q[0], x, y, z) : hash::kEmptyKey;
   }
 }
 
-// Transposed: nb[k] = input at (f - d_k) / s where s divides f - d_k on every axis, else -1.
-inline void lookup_transposed(const hash::CoordHashTable& table, const Geometry& g,
-                              const int32_t* q, int32_t* nb) {
+// Transposed: the input at (f - d_k) / s where s divides f - d_k on every axis, else kEmptyKey.
+inline void keys_transposed(const Geometry& g, const int32_t* q, uint64_t* keys) {
   const int64_t K = g.kernel;
   // Per axis, the kernel indices whose offset leaves a multiple of s, and the quotient.
   int64_t idx[3][16], quo[3][16], count[3] = {0, 0, 0};
@@ -119,14 +116,41 @@ inline void lookup_transposed(const hash::CoordHashTable& table, const Geometry&
         quo[a][count[a]++] = floor_div(diff, g.stride);
       }
     }
-  for (int64_t k = 0; k < g.k3; ++k) nb[k] = -1;
+  for (int64_t k = 0; k < g.k3; ++k) keys[k] = hash::kEmptyKey;
   for (int64_t u = 0; u < count[0]; ++u)
     for (int64_t v = 0; v < count[1]; ++v)
-      for (int64_t w = 0; w < count[2]; ++w) {
-        const int64_t k = (idx[0][u] * K + idx[1][v]) * K + idx[2][w];
+      for (int64_t w = 0; w < count[2]; ++w)
         if (fits3(quo[0][u], quo[1][v], quo[2][w]))
-          nb[k] = table.find(hash::pack(q[0], quo[0][u], quo[1][v], quo[2][w]));
-      }
+          keys[(idx[0][u] * K + idx[1][v]) * K + idx[2][w]] =
+              hash::pack(q[0], quo[0][u], quo[1][v], quo[2][w]);
+}
+
+constexpr int64_t kLookupGroup = 8;  // outputs whose lookups are prefetched together
+
+// Neighbour rows nb[r * k3 + k] (k < kmax) for outputs [begin, end): keys of a group of outputs
+// are computed and their home slots prefetched before any probe runs.
+void lookup_rows(const hash::CoordHashTable& table, const Geometry& g, const int32_t* o,
+                 int64_t begin, int64_t end, int64_t kmax, int32_t* nb) {
+  const int64_t k3 = g.k3;
+  std::vector<uint64_t> keys(kLookupGroup * k3);
+  for (int64_t r0 = begin; r0 < end; r0 += kLookupGroup) {
+    const int64_t r1 = std::min(end, r0 + kLookupGroup);
+    for (int64_t r = r0; r < r1; ++r) {
+      uint64_t* kr = keys.data() + (r - r0) * k3;
+      if (g.transposed)
+        keys_transposed(g, o + 4 * r, kr);
+      else
+        keys_forward(g, o + 4 * r, kmax, kr);
+      for (int64_t k = 0; k < kmax; ++k)
+        if (kr[k] != hash::kEmptyKey) table.prefetch(kr[k]);
+    }
+    for (int64_t r = r0; r < r1; ++r) {
+      const uint64_t* kr = keys.data() + (r - r0) * k3;
+      int32_t* row = nb + r * k3;
+      for (int64_t k = 0; k < kmax; ++k)
+        row[k] = kr[k] == hash::kEmptyKey ? -1 : table.find(kr[k]);
+    }
+  }
 }
 
 }  // namespace
@@ -164,8 +188,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
             at::empty({0}, at::kInt), counts};
 
   hash::CoordHashTable table(
-      m, detail::scratch<hash::CoordHashTable::Slot>(detail::ScratchSlot::kHashInput,
-                                                      hash::CoordHashTable::capacity_for(m)));
+      m, detail::scratch_bytes(detail::ScratchSlot::kHashInput, hash::CoordHashTable::storage_bytes(m)), false);
+  detail::clear_parallel(table);
   detail::fill_coord_table(table, c, m, kOp, "coords");
 
   const int32_t* o = oc.data_ptr<int32_t>();
@@ -181,9 +205,9 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
       std::fill(nb + begin * k3, nb + end * k3, -1);
     });
     at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
+      lookup_rows(table, g, o, begin, end, centre, nb);
       for (int64_t r = begin; r < end; ++r) {
         int32_t* row = nb + r * k3;
-        lookup_forward(table, g, o + 4 * r, centre, row);
         row[centre] = static_cast<int32_t>(r);
         for (int64_t k = 0; k < centre; ++k)
           if (row[k] >= 0) nb[row[k] * k3 + (k3 - 1 - k)] = static_cast<int32_t>(r);
@@ -191,12 +215,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
     });
   } else {
     at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
-      for (int64_t r = begin; r < end; ++r) {
-        if (transposed)
-          lookup_transposed(table, g, o + 4 * r, nb + r * k3);
-        else
-          lookup_forward(table, g, o + 4 * r, k3, nb + r * k3);
-      }
+      lookup_rows(table, g, o, begin, end, k3, nb);
     });
   }
 

@@ -16,8 +16,6 @@ enum class ScratchSlot : int {
   kHashOutput,       // kernel map: de-duplication of down-sampled coordinates
   kPackedWeight,     // sparse conv: packed weight panels
   kGradPartial,      // sparse conv backward: per-chunk weight-gradient partials
-  kPackA,            // sparse conv backward (worker threads): gathered feature rows
-  kPackB,            // sparse conv backward (worker threads): gathered, packed gradient rows
   kCount
 };
 

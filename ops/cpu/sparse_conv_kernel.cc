@@ -125,6 +125,8 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
   // Enough blocks to balance threads; the result does not depend on the block size.
   block = std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
   const int64_t blocks = (dst_rows + block - 1) / block;
+  const int64_t src_bytes = src_cols * static_cast<int64_t>(sizeof(T));
+  const int64_t dst_bytes = dst_cols * static_cast<int64_t>(sizeof(T));
   at::parallel_for(0, blocks, 1, [&](int64_t bb, int64_t be) {
     const T* a_rows[kGroupRows];
     T* c_rows[kGroupRows];
@@ -141,6 +143,15 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
         int64_t rows = 0;
         for (const int32_t* q = first; q < last; ++q) {
           const int64_t p = q - pr.dst;
+          // Rows one group ahead: their misses overlap with this group's arithmetic.
+          if (q + kGroupRows < last) {
+            const char* sa = reinterpret_cast<const char*>(
+                src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
+            const char* da = reinterpret_cast<const char*>(
+                dst + static_cast<int64_t>(q[kGroupRows]) * dst_cols);
+            for (int64_t b = 0; b < src_bytes; b += 64) __builtin_prefetch(sa + b);
+            for (int64_t b = 0; b < dst_bytes; b += 64) __builtin_prefetch(da + b, 1);
+          }
           // A repeated destination (hand-made maps only) starts a new call: C rows must not
           // alias inside one tile_fma.
           if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
@@ -185,7 +196,11 @@ void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, const
                  T* gw) {
   const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
   const int64_t chunk = std::max<int64_t>(4096, cin * cout / 4);
-  constexpr int64_t kSub = 256;  // pairs gathered at once (A and B packs stay in L2)
+  // Pairs per kernel call: their feature and gradient rows are read through pointers (never
+  // copied) from L2 while every register tile of gW[k] walks over them; the rows of the next
+  // call are prefetched meanwhile. (Copying them into packed buffers first cost more than it
+  // saved: at C = 32 the copies took 40% of the time.)
+  constexpr int64_t kSub = 256;
   struct Task {
     int64_t k, begin, end, partial;  // partial < 0: write into gw[k]
   };
@@ -196,30 +211,31 @@ void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, const
       tasks.push_back({k, p, std::min(p + chunk, pr.start[k + 1]),
                        p == pr.start[k] ? -1 : partials++});
   const int64_t wsize = cin * cout;
-  T* part = detail::scratch<T>(detail::ScratchSlot::kGradPartial, std::max<int64_t>(1, partials * wsize));
+  T* part = detail::scratch<T>(detail::ScratchSlot::kGradPartial,
+                               std::max<int64_t>(1, partials * wsize));
   std::fill(part, part + partials * wsize, T(0));
   const int64_t ntasks = static_cast<int64_t>(tasks.size());
   at::parallel_for(0, ntasks, 1, [&](int64_t tb, int64_t te) {
-    T* a_pack = detail::scratch<T>(detail::ScratchSlot::kPackA, kSub * cin);
-    T* b_pack = detail::scratch<T>(detail::ScratchSlot::kPackB, packed_b_size<T>(kSub, cout));
-    std::vector<const T*> a_rows(cin), b_rows(kSub);
+    std::vector<const T*> a_ptrs(kSub), b_ptrs(kSub);
     std::vector<T*> c_rows(cin);
     for (int64_t t = tb; t < te; ++t) {
       const Task& task = tasks[t];
       T* c = task.partial < 0 ? gw + task.k * wsize : part + task.partial * wsize;
-      for (int64_t i = 0; i < cin; ++i) {
-        a_rows[i] = a_pack + i;
-        c_rows[i] = c + i * cout;
-      }
+      for (int64_t i = 0; i < cin; ++i) c_rows[i] = c + i * cout;
       for (int64_t p0 = task.begin; p0 < task.end; p0 += kSub) {
         const int64_t n = std::min(kSub, task.end - p0);
         for (int64_t r = 0; r < n; ++r) {
-          const T* row = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
-          std::copy(row, row + cin, a_pack + r * cin);
-          b_rows[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
+          a_ptrs[r] = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
+          b_ptrs[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
         }
-        pack_b_rows(b_rows.data(), n, cout, b_pack);
-        tile_fma(cin, a_rows.data(), cin, b_pack, n, c_rows.data(), cout);
+        const int64_t next_end = std::min(task.end, p0 + n + kSub);
+        for (int64_t q = p0 + n; q < next_end; ++q) {
+          const char* a = reinterpret_cast<const char*>(feats + static_cast<int64_t>(pr.src[q]) * cin);
+          const char* b = reinterpret_cast<const char*>(grad + static_cast<int64_t>(pr.dst[q]) * cout);
+          for (int64_t o = 0; o < cin * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(a + o);
+          for (int64_t o = 0; o < cout * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(b + o);
+        }
+        tile_fma_outer(cin, cout, n, a_ptrs.data(), b_ptrs.data(), c_rows.data());
       }
     }
   });

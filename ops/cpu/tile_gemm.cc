@@ -27,6 +27,17 @@ void tile_fma_scalar(int64_t rows, const T* const* a_rows, int64_t a_step, const
   }
 }
 
+template <typename T>
+void tile_fma_outer_scalar(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
+                           const T* const* b_ptrs, T* const* c_rows) {
+  for (int64_t r = 0; r < rows; ++r)
+    for (int64_t j = 0; j < ncols; ++j) {
+      T acc = c_rows[r][j];
+      for (int64_t p = 0; p < kdim; ++p) acc = std::fma(a_ptrs[p][r], b_ptrs[p][j], acc);
+      c_rows[r][j] = acc;
+    }
+}
+
 // B(p, j) = get(p, j); zero padding after the last column.
 template <typename T, typename Get>
 void pack_panels(int64_t kdim, int64_t ncols, T* packed, Get get) {
@@ -59,7 +70,26 @@ void tile_fma_any(int64_t rows, const T* const* a_rows, int64_t a_step, const T*
     tile_fma_scalar(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
 }
 
+template <typename T>
+void tile_fma_outer_any(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
+                        const T* const* b_ptrs, T* const* c_rows) {
+  if (rows <= 0 || ncols <= 0) return;
+  if (kUseAvx2)
+    detail::tile_fma_outer_avx2(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+  else
+    tile_fma_outer_scalar(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+}
+
 }  // namespace
+
+void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const float* const* a_ptrs,
+                    const float* const* b_ptrs, float* const* c_rows) {
+  tile_fma_outer_any(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+}
+void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
+                    const double* const* b_ptrs, double* const* c_rows) {
+  tile_fma_outer_any(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+}
 
 void pack_b(const float* b, int64_t ldb, int64_t kdim, int64_t ncols, float* packed) {
   pack_panels<float>(kdim, ncols, packed, [&](int64_t p, int64_t j) { return b[p * ldb + j]; });
@@ -73,12 +103,6 @@ void pack_b_transposed(const float* b, int64_t ldb, int64_t kdim, int64_t ncols,
 void pack_b_transposed(const double* b, int64_t ldb, int64_t kdim, int64_t ncols,
                        double* packed) {
   pack_panels<double>(kdim, ncols, packed, [&](int64_t p, int64_t j) { return b[j * ldb + p]; });
-}
-void pack_b_rows(const float* const* b_rows, int64_t kdim, int64_t ncols, float* packed) {
-  pack_panels<float>(kdim, ncols, packed, [&](int64_t p, int64_t j) { return b_rows[p][j]; });
-}
-void pack_b_rows(const double* const* b_rows, int64_t kdim, int64_t ncols, double* packed) {
-  pack_panels<double>(kdim, ncols, packed, [&](int64_t p, int64_t j) { return b_rows[p][j]; });
 }
 
 void tile_fma(int64_t rows, const float* const* a_rows, int64_t a_step, const float* packed_b,

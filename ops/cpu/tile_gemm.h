@@ -26,9 +26,6 @@ void pack_b(const double* b, int64_t ldb, int64_t kdim, int64_t ncols, double* p
 void pack_b_transposed(const float* b, int64_t ldb, int64_t kdim, int64_t ncols, float* packed);
 void pack_b_transposed(const double* b, int64_t ldb, int64_t kdim, int64_t ncols,
                        double* packed);
-// Same for B whose rows are gathered: B(p, j) = b_rows[p][j].
-void pack_b_rows(const float* const* b_rows, int64_t kdim, int64_t ncols, float* packed);
-void pack_b_rows(const double* const* b_rows, int64_t kdim, int64_t ncols, double* packed);
 
 // For r < rows, j < ncols and p = 0, 1, ..., kdim-1 in this order:
 //   C(r, j) = fma(A(r, p), B(p, j), C(r, j)),
@@ -40,6 +37,16 @@ void tile_fma(int64_t rows, const float* const* a_rows, int64_t a_step, const fl
               int64_t kdim, float* const* c_rows, int64_t ncols);
 void tile_fma(int64_t rows, const double* const* a_rows, int64_t a_step, const double* packed_b,
               int64_t kdim, double* const* c_rows, int64_t ncols);
+
+// The weight-gradient form, with both operands gathered and nothing packed: for r < rows,
+// j < ncols and p = 0, 1, ..., kdim-1 in this order
+//   C(r, j) = fma(a_ptrs[p][r], b_ptrs[p][j], C(r, j)),   C(r, j) = c_rows[r][j].
+// (A sum over pairs p of outer products of a gathered feature row and a gathered gradient row.)
+// Same determinism guarantee as tile_fma().
+void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const float* const* a_ptrs,
+                    const float* const* b_ptrs, float* const* c_rows);
+void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
+                    const double* const* b_ptrs, double* const* c_rows);
 
 // Which implementation tile_fma() uses on this CPU: "avx2" or "scalar".
 const char* tile_fma_isa();

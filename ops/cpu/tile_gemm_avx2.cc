@@ -120,7 +120,83 @@ void gemm_rows(int64_t rows, const T* const* a_rows, int64_t a_step, const T* pa
   }
 }
 
+// Outer-product form: MR rows (a_ptrs[p][r0 .. r0+MR)) x NV vectors (b_ptrs[p][j ..]).
+template <typename T, int MR, int NV>
+inline void outer_block(int64_t r0, int64_t j, int64_t kdim, const T* const* a_ptrs,
+                        const T* const* b_ptrs, T* const* c_rows) {
+  using V = Vec<T>;
+  using R = typename V::R;
+  constexpr int W = V::kWidth;
+  R acc[MR][NV];
+#pragma GCC unroll 8
+  for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) acc[r][v] = V::load(c_rows[r0 + r] + j + v * W);
+  for (int64_t p = 0; p < kdim; ++p) {
+    const T* a = a_ptrs[p] + r0;
+    const T* b = b_ptrs[p] + j;
+    R bv[NV];
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) bv[v] = V::load(b + v * W);
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; ++r) {
+      const R av = V::bcast(a + r);
+#pragma GCC unroll 2
+      for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) V::store(c_rows[r0 + r] + j + v * W, acc[r][v]);
+}
+
+template <typename T, int NV>
+void outer_rows(int rows, int64_t r0, int64_t j, int64_t kdim, const T* const* a_ptrs,
+                const T* const* b_ptrs, T* const* c_rows) {
+  switch (rows) {
+    case 6: outer_block<T, 6, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case 5: outer_block<T, 5, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case 4: outer_block<T, 4, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case 3: outer_block<T, 3, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case 2: outer_block<T, 2, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case 1: outer_block<T, 1, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
+    default: break;
+  }
+}
+
+template <typename T>
+void outer_all(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
+               const T* const* b_ptrs, T* const* c_rows) {
+  constexpr int W = Vec<T>::kWidth;
+  int64_t j = 0;
+  for (; j + 2 * W <= ncols; j += 2 * W)
+    for (int64_t r = 0; r < rows; r += 6)
+      outer_rows<T, 2>(static_cast<int>(std::min<int64_t>(6, rows - r)), r, j, kdim, a_ptrs,
+                       b_ptrs, c_rows);
+  for (; j + W <= ncols; j += W)
+    for (int64_t r = 0; r < rows; r += 6)
+      outer_rows<T, 1>(static_cast<int>(std::min<int64_t>(6, rows - r)), r, j, kdim, a_ptrs,
+                       b_ptrs, c_rows);
+  for (; j < ncols; ++j)
+    for (int64_t r = 0; r < rows; ++r) {
+      T acc = c_rows[r][j];
+      for (int64_t p = 0; p < kdim; ++p) acc = std::fma(a_ptrs[p][r], b_ptrs[p][j], acc);
+      c_rows[r][j] = acc;
+    }
+}
+
 }  // namespace
+
+void tile_fma_outer_avx2(int64_t rows, int64_t ncols, int64_t kdim, const float* const* a_ptrs,
+                         const float* const* b_ptrs, float* const* c_rows) {
+  outer_all(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+}
+
+void tile_fma_outer_avx2(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
+                         const double* const* b_ptrs, double* const* c_rows) {
+  outer_all(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+}
 
 void tile_fma_avx2(int64_t rows, const float* const* a_rows, int64_t a_step,
                    const float* packed_b, int64_t kdim, float* const* c_rows, int64_t ncols) {

@@ -9,6 +9,8 @@
 #include <sstream>
 
 #include "ops/cpu/checks.h"
+#include "ops/cpu/coord_table.h"
+#include "ops/cpu/scratch.h"
 #include "ops/cpu/kernels.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/hash/sort_keys.h"
@@ -99,7 +101,10 @@ std::tuple<at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& points_xyz,
   hash::sort_unique_keys(unique_keys);
   const int64_t m = static_cast<int64_t>(unique_keys.size());
 
-  hash::CoordHashTable table(m);
+  hash::CoordHashTable table(
+      m, detail::scratch_bytes(detail::ScratchSlot::kHashInput, hash::CoordHashTable::storage_bytes(m)),
+      false);
+  detail::clear_parallel(table);
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
     for (int64_t r = begin; r < end; ++r) table.insert(unique_keys[r], static_cast<int32_t>(r));
   });

@@ -16,7 +16,8 @@ std::string describe_unpackable(int field, int64_t value) {
 namespace {
 
 int capacity_bits(int64_t expected) {
-  // At least twice the keys, so linear probes stay short even with column runs.
+  // At least two slots per key: with 8 keys per cache line an unsuccessful search (the common
+  // case in kernel maps) usually ends within the line of its home slot.
   int bits = 4;
   while ((int64_t{1} << bits) < 2 * std::max<int64_t>(expected, 1)) ++bits;
   return bits;
@@ -28,38 +29,46 @@ int64_t CoordHashTable::capacity_for(int64_t expected) {
   return int64_t{1} << capacity_bits(expected);
 }
 
-CoordHashTable::CoordHashTable(int64_t expected, Slot* storage) {
+size_t CoordHashTable::storage_bytes(int64_t expected) {
+  return static_cast<size_t>(capacity_for(expected)) * (sizeof(uint64_t) + sizeof(int32_t));
+}
+
+CoordHashTable::CoordHashTable(int64_t expected, void* storage, bool cleared) {
   const int bits = capacity_bits(expected);
   const size_t capacity = size_t{1} << bits;
   if (!storage) {
-    own_.resize(capacity);
+    own_.resize((storage_bytes(expected) + sizeof(uint64_t) - 1) / sizeof(uint64_t));
     storage = own_.data();
   }
-  slots_ = storage;
-  std::fill(slots_, slots_ + capacity, Slot{kEmptyKey, -1});
+  keys_ = static_cast<uint64_t*>(storage);
+  values_ = reinterpret_cast<int32_t*>(keys_ + capacity);
   mask_ = capacity - 1;
   shift_ = 64 - bits;
+  if (cleared) clear_slots(0, static_cast<int64_t>(capacity));
+}
+
+void CoordHashTable::clear_slots(int64_t begin, int64_t end) {
+  std::fill(keys_ + begin, keys_ + end, kEmptyKey);
+  std::fill(values_ + begin, values_ + end, -1);
 }
 
 int32_t CoordHashTable::insert(uint64_t key, int32_t value) {
-  uint64_t i = slot_of(key);
-  while (true) {
-    Slot& s = slots_[i];
-    uint64_t seen = __atomic_load_n(&s.key, __ATOMIC_ACQUIRE);
+  for (uint64_t i = slot_of(key);; i = (i + 1) & mask_) {
+    uint64_t seen = __atomic_load_n(&keys_[i], __ATOMIC_ACQUIRE);
     if (seen == kEmptyKey) {
       uint64_t expected = kEmptyKey;
-      if (__atomic_compare_exchange_n(&s.key, &expected, key, false, __ATOMIC_ACQ_REL,
+      if (__atomic_compare_exchange_n(&keys_[i], &expected, key, false, __ATOMIC_ACQ_REL,
                                       __ATOMIC_ACQUIRE)) {
-        __atomic_store_n(&s.value, value, __ATOMIC_RELEASE);
+        __atomic_store_n(&values_[i], value, __ATOMIC_RELEASE);
         return -1;
       }
       seen = expected;
     }
     if (seen == key) {
-      const int32_t v = __atomic_load_n(&s.value, __ATOMIC_ACQUIRE);
+      // The winner of a concurrent insert stores its value right after its CAS.
+      const int32_t v = __atomic_load_n(&values_[i], __ATOMIC_ACQUIRE);
       return v < 0 ? kPendingValue : v;
     }
-    i = (i + 1) & mask_;
   }
 }
 

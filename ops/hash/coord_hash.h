@@ -45,60 +45,64 @@ std::string describe_unpackable(int field, int64_t value);
 
 // Open addressing with linear probing over a power-of-two table (load factor <= 1/2). The slot
 // of a key hashes (batch, x, y) and adds z, so the voxels of one vertical column sit in adjacent
-// slots: the 3 z-neighbours of a kernel lookup share cache lines, and so do consecutive voxels of
-// a sorted coordinate list. Values are row indices (int32: maps hold < 2^31 rows).
+// slots: the 3 z-neighbours of a kernel lookup share cache lines. Keys and values live in
+// separate arrays: most kernel-map lookups miss (only ~10% of the K^3 candidates of a LiDAR
+// voxel exist), and a miss then scans 8 keys per cache line without touching the values. Values
+// are row indices (int32: maps hold < 2^31 rows).
 class CoordHashTable {
  public:
-  struct Slot {
-    uint64_t key;
-    int32_t value;
-  };
+  // Raw storage for a table of `capacity_for(expected)` slots.
+  static size_t storage_bytes(int64_t expected);
 
   CoordHashTable() = default;
-  // Room for `expected` distinct keys. `storage`, when given, holds capacity_for(expected) slots
-  // that the caller keeps between calls (fresh pages are slow to fault in on these VMs); else
-  // the table owns its slots.
-  explicit CoordHashTable(int64_t expected, Slot* storage = nullptr);
+  // Room for `expected` distinct keys. `storage`, when given, holds storage_bytes(expected)
+  // bytes (64-byte aligned) that the caller keeps between calls (fresh pages are slow to fault
+  // in on these VMs); else the table owns its memory. With cleared = false the slots are left
+  // as they are and the caller must clear_slots() every range of [0, capacity()) before use
+  // (so that a threaded caller can clear in parallel).
+  explicit CoordHashTable(int64_t expected, void* storage = nullptr, bool cleared = true);
+
+  // Marks slots [begin, end) free. Disjoint ranges may be cleared from several threads.
+  void clear_slots(int64_t begin, int64_t end);
   CoordHashTable(const CoordHashTable&) = delete;
   CoordHashTable& operator=(const CoordHashTable&) = delete;
 
   static int64_t capacity_for(int64_t expected);
 
-  // Overwrites the value of a present key (returns false if absent). Distinct keys may be
-  // assigned from several threads at once.
-  bool assign(uint64_t key, int32_t value) {
-    uint64_t i = slot_of(key);
-    while (true) {
-      Slot& s = slots_[i];
-      if (s.key == key) {
-        s.value = value;
-        return true;
-      }
-      if (s.key == kEmptyKey) return false;
-      i = (i + 1) & mask_;
-    }
-  }
-
   // Inserts key -> value unless the key is present. Returns -1 when inserted, else the value
   // already stored. Safe to call from several threads at once (a compare-and-swap claims the
   // slot); find() must not run concurrently with inserts. When two threads insert the same key
-  // at once, the loser may get the winner's value only after the inserting phase has ended, so
-  // it sees kPendingValue instead.
+  // at once, the loser may see kPendingValue instead of the winner's value.
   int32_t insert(uint64_t key, int32_t value);
 
-  // Value stored for key, or -1.
-  int32_t find(uint64_t key) const {
-    uint64_t i = slot_of(key);
-    while (true) {
-      const Slot& s = slots_[i];
-      if (s.key == key) return s.value;
-      if (s.key == kEmptyKey) return -1;
-      i = (i + 1) & mask_;
+  // Overwrites the value of a present key (returns false if absent). Distinct keys may be
+  // assigned from several threads at once.
+  bool assign(uint64_t key, int32_t value) {
+    for (uint64_t i = slot_of(key);; i = (i + 1) & mask_) {
+      if (keys_[i] == key) {
+        values_[i] = value;
+        return true;
+      }
+      if (keys_[i] == kEmptyKey) return false;
     }
   }
 
+  // Value stored for key, or -1.
+  int32_t find(uint64_t key) const {
+    for (uint64_t i = slot_of(key);; i = (i + 1) & mask_) {
+      const uint64_t k = keys_[i];
+      if (k == key) return values_[i];
+      if (k == kEmptyKey) return -1;
+    }
+  }
+
+  // Batched lookups: prefetch() the home slots of many keys first, then find() them, so that
+  // their cache misses overlap instead of waiting one after another behind each probe's branch.
+  void prefetch(uint64_t key) const { __builtin_prefetch(&keys_[slot_of(key)]); }
+
   int64_t capacity() const { return static_cast<int64_t>(mask_ + 1); }
-  const Slot* slots() const { return slots_; }
+  // Key of slot i (kEmptyKey when free), for walking all keys.
+  uint64_t key_at(int64_t i) const { return keys_[i]; }
 
   static constexpr int32_t kPendingValue = -2;
 
@@ -110,8 +114,9 @@ class CoordHashTable {
     return (((column * 0x9E3779B97F4A7C15ull) >> shift_) + z) & mask_;
   }
 
-  std::vector<Slot> own_;
-  Slot* slots_ = nullptr;
+  std::vector<uint64_t> own_;
+  uint64_t* keys_ = nullptr;
+  int32_t* values_ = nullptr;
   uint64_t mask_ = 0;
   int shift_ = 63;
 };

@@ -184,6 +184,67 @@ TEST_CASE("sparse conv gradients equal central differences", "[ops][sparse_conv]
   }
 }
 
+TEST_CASE("sparse conv gradients equal dense conv3d autograd at vector widths",
+          "[ops][sparse_conv][grad]") {
+  // 20 -> 24 channels run the vector paths and the tails of the tile kernels (float: 16 + 4 and
+  // 16 + 8; double: 8 + 8 + 4 and 8 + 8 + 8), which the small central-difference cases miss.
+  const int64_t batches = 2, cin = 20, cout = 24;
+  at::Tensor fine = random_coords(500, batches);
+  struct Case {
+    int64_t K, s;
+    bool transposed;
+  };
+  for (auto dtype : {at::kFloat, at::kDouble}) {
+    for (const Case& cs : {Case{3, 1, false}, Case{2, 2, false}, Case{3, 2, true}}) {
+      DYNAMIC_SECTION(dtype << " K " << cs.K << " s " << cs.s
+                            << (cs.transposed ? " transposed" : "")) {
+        at::Tensor in_coords = fine;
+        c10::optional<at::Tensor> given;
+        if (cs.transposed) {
+          in_coords = limoe::ops::build_kernel_map(fine, 1, cs.s, 1, false, c10::nullopt).out_coords;
+          given = fine;
+        }
+        const int64_t k3 = cs.K * cs.K * cs.K;
+        at::Tensor feats = at::randn({in_coords.size(0), cin}, at::kDouble).to(dtype);
+        at::Tensor weight = at::randn({k3, cin, cout}, at::kDouble).to(dtype);
+        // Ours.
+        at::Tensor f1 = feats.clone().requires_grad_(true), w1 = weight.clone().requires_grad_(true);
+        auto [out, out_coords] = limoe::ops::sparse_conv3d(f1, in_coords, w1, cs.K, cs.s, 1,
+                                                           cs.transposed, given);
+        at::Tensor probe = at::randn(out.sizes(), out.options());
+        (out * probe).sum().backward();
+        // Dense, differentiable: index_add into the grid, conv, index_select back.
+        at::Tensor f2 = feats.clone().requires_grad_(true), w2 = weight.clone().requires_grad_(true);
+        const int64_t pad = cs.K % 2 ? (cs.K - 1) / 2 : 0;
+        const int64_t extent = cs.transposed ? 2 * kHalf / cs.s + 2 + cs.K : 2 * kHalf + cs.K + cs.s;
+        const int64_t shift_in = cs.transposed ? kHalf / cs.s : kHalf;
+        const int64_t shift_out = cs.transposed ? kHalf : kHalf / cs.s;
+        auto flat_index = [&](const at::Tensor& c, int64_t e, int64_t shift) {
+          at::Tensor l = c.to(at::kLong);
+          return ((l.select(1, 0) * e + l.select(1, 1) + shift) * e + l.select(1, 2) + shift) * e +
+                 l.select(1, 3) + shift;
+        };
+        at::Tensor grid = at::zeros({batches * extent * extent * extent, cin}, f2.options())
+                              .index_add(0, flat_index(in_coords, extent, shift_in), f2)
+                              .view({batches, extent, extent, extent, cin})
+                              .permute({0, 4, 1, 2, 3});
+        at::Tensor y = cs.transposed
+                           ? at::conv_transpose3d(grid, dense_weight(w2, cs.K, true), {}, cs.s, pad)
+                           : at::conv3d(grid, dense_weight(w2, cs.K, false), {}, cs.s, pad);
+        const int64_t eo = y.size(2);
+        at::Tensor dense_out = y.permute({0, 2, 3, 4, 1})
+                                   .reshape({-1, cout})
+                                   .index_select(0, flat_index(out_coords, eo, shift_out));
+        (dense_out * probe).sum().backward();
+        const double tol = dtype == at::kFloat ? 2e-4 : 1e-10;
+        CHECK(at::allclose(out, dense_out, tol, tol));
+        CHECK(at::allclose(f1.grad(), f2.grad(), tol, tol));
+        CHECK(at::allclose(w1.grad(), w2.grad(), tol, tol));
+      }
+    }
+  }
+}
+
 TEST_CASE("sparse conv forward and backward are bit-identical for 1 and 2 threads",
           "[ops][sparse_conv][determinism]") {
   at::Tensor fine = random_coords(20000, 2, 30, 30);
