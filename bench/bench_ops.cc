@@ -1,0 +1,280 @@
+// limoe_bench_ops: speed of the ops library on real scans. Prints, per voxelization of the
+// SemanticKITTI and nuScenes fixture scans: kernel-map build time (ours at 1 and 2 threads vs a
+// plain std::unordered_map build of the same map), sparse conv forward and forward+backward
+// GFLOP/s against dense torch::mm_out on the same shapes, and the 1 -> 2 thread speed-up.
+// Not a test: it never fails on time (it does fail if our map differs from the baseline's).
+//
+// Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128]
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+#include <vector>
+
+#include "ops/cpu/tile_gemm.h"
+#include "ops/hash/coord_hash.h"
+#include "ops/kernel_map.h"
+#include "ops/version.h"
+#include "ops/voxelize.h"
+
+namespace {
+
+namespace hash = limoe::ops::hash;
+using limoe::ops::KernelMap;
+
+struct Options {
+  int reps = 7;
+  std::string fixtures = LIMOE_FIXTURES_DIR;
+  std::vector<int64_t> channels = {32, 64, 128};
+};
+
+// Reads a float32 scan of `fields` values per point (KITTI 4, nuScenes 5) and keeps x, y, z.
+at::Tensor read_scan(const std::string& path, int fields) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw std::runtime_error("cannot open scan " + path);
+  const std::streamsize bytes = in.tellg();
+  if (bytes % (fields * 4) != 0)
+    throw std::runtime_error(path + ": size " + std::to_string(bytes) + " is not a multiple of " +
+                             std::to_string(fields * 4));
+  in.seekg(0);
+  std::vector<float> raw(bytes / 4);
+  in.read(reinterpret_cast<char*>(raw.data()), bytes);
+  const int64_t n = bytes / (fields * 4);
+  return at::from_blob(raw.data(), {n, fields}, at::kFloat).slice(1, 0, 3).clone();
+}
+
+// Median and best of `reps` timed runs after one warm-up run.
+struct Timing {
+  double median_ms, best_ms;
+};
+Timing time_it(int reps, const std::function<void()>& fn) {
+  fn();
+  std::vector<double> t;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                    .count());
+  }
+  std::sort(t.begin(), t.end());
+  return {t[t.size() / 2], t.front()};
+}
+
+template <typename Fn>
+auto with_threads(int n, Fn&& fn) {
+  at::set_num_threads(n);
+  return fn();
+}
+
+// The baseline: the same map with std::unordered_map, single-threaded, same output layout.
+struct PlainMap {
+  std::vector<int32_t> out_coords, in_index, out_index;
+  std::vector<int64_t> counts;
+};
+PlainMap unordered_map_build(const at::Tensor& coords, int64_t K, int64_t s) {
+  const int64_t m = coords.size(0);
+  const int32_t* c = coords.data_ptr<int32_t>();
+  std::unordered_map<uint64_t, int32_t> table;
+  table.reserve(m);
+  for (int64_t r = 0; r < m; ++r)
+    table.emplace(hash::pack(c[4 * r], c[4 * r + 1], c[4 * r + 2], c[4 * r + 3]),
+                  static_cast<int32_t>(r));
+  PlainMap pm;
+  std::vector<uint64_t> out_keys;
+  if (s == 1) {
+    for (int64_t r = 0; r < m; ++r)
+      out_keys.push_back(hash::pack(c[4 * r], c[4 * r + 1], c[4 * r + 2], c[4 * r + 3]));
+  } else {
+    auto fdiv = [s](int64_t a) { return a >= 0 ? a / s : -((-a + s - 1) / s); };
+    std::unordered_set<uint64_t> seen;
+    seen.reserve(m);
+    for (int64_t r = 0; r < m; ++r)
+      seen.insert(hash::pack(c[4 * r], fdiv(c[4 * r + 1]), fdiv(c[4 * r + 2]), fdiv(c[4 * r + 3])));
+    out_keys.assign(seen.begin(), seen.end());
+    std::sort(out_keys.begin(), out_keys.end());
+  }
+  for (uint64_t k : out_keys)
+    for (int f = 0; f < 4; ++f) pm.out_coords.push_back(static_cast<int32_t>(hash::unpack(k, f)));
+  const int64_t k3 = K * K * K;
+  std::vector<std::vector<int32_t>> ins(k3), outs(k3);
+  for (size_t o = 0; o < out_keys.size(); ++o) {
+    const uint64_t key = out_keys[o];
+    const int64_t b = hash::unpack(key, 0);
+    const int64_t x = s * hash::unpack(key, 1), y = s * hash::unpack(key, 2),
+                  z = s * hash::unpack(key, 3);
+    for (int64_t k = 0; k < k3; ++k) {
+      const auto d = limoe::ops::kernel_offset(k, K, 1);
+      auto it = table.find(hash::pack(b, x + d[0], y + d[1], z + d[2]));
+      if (it == table.end()) continue;
+      ins[k].push_back(it->second);
+      outs[k].push_back(static_cast<int32_t>(o));
+    }
+  }
+  for (int64_t k = 0; k < k3; ++k) {
+    pm.counts.push_back(static_cast<int64_t>(ins[k].size()));
+    pm.in_index.insert(pm.in_index.end(), ins[k].begin(), ins[k].end());
+    pm.out_index.insert(pm.out_index.end(), outs[k].begin(), outs[k].end());
+  }
+  return pm;
+}
+
+bool same_map(const KernelMap& a, const PlainMap& b) {
+  auto eq = [](const at::Tensor& t, const auto& v) {
+    return t.numel() == static_cast<int64_t>(v.size()) &&
+           std::memcmp(t.data_ptr(), v.data(), v.size() * sizeof(v[0])) == 0;
+  };
+  return eq(a.out_coords, b.out_coords) && eq(a.in_index, b.in_index) &&
+         eq(a.out_index, b.out_index) && eq(a.offset_counts, b.counts);
+}
+
+void bench_maps(const std::string& name, const at::Tensor& coords, const Options& opt) {
+  for (auto [K, s] : {std::pair<int64_t, int64_t>{3, 1}, {2, 2}}) {
+    KernelMap ours;
+    auto build = [&] { ours = limoe::ops::build_kernel_map(coords, K, s, 1, false, c10::nullopt); };
+    const Timing t1 = with_threads(1, [&] { return time_it(opt.reps, build); });
+    const Timing t2 = with_threads(2, [&] { return time_it(opt.reps, build); });
+    PlainMap plain;
+    const Timing tb = time_it(std::max(2, opt.reps / 2), [&] { plain = unordered_map_build(coords, K, s); });
+    const bool same = same_map(ours, plain);
+    std::printf(
+        "map  %-24s K=%ld s=%ld  voxels %7ld  pairs %8ld | ours 1T %7.2f ms  2T %7.2f ms | "
+        "unordered_map %7.2f ms | speed-up vs baseline 1T %5.1fx  2T %5.1fx | 1->2T %4.2fx | "
+        "same map: %s\n",
+        name.c_str(), K, s, coords.size(0), ours.in_index.numel(), t1.median_ms, t2.median_ms,
+        tb.median_ms, tb.median_ms / t1.median_ms, tb.median_ms / t2.median_ms,
+        t1.median_ms / t2.median_ms, same ? "yes" : "NO");
+    if (!same) throw std::runtime_error("our kernel map differs from the unordered_map baseline");
+  }
+}
+
+void bench_conv(const std::string& name, const at::Tensor& coords, const Options& opt) {
+  const KernelMap map = limoe::ops::build_kernel_map(coords, 3, 1, 1, false, c10::nullopt);
+  const int64_t pairs = map.in_index.numel();
+  for (int64_t c : opt.channels) {
+    const double flops = 2.0 * pairs * c * c;
+    at::Tensor feats = at::randn({coords.size(0), c});
+    at::Tensor weight = at::randn({27, c, c}) * (1.0 / std::sqrt(27.0 * c));
+    at::Tensor grad = at::randn({map.num_out(), c});
+    auto fwd = [&] { (void)limoe::ops::sparse_conv3d_mapped(feats, weight, map); };
+    at::Tensor f = feats.clone().requires_grad_(true);
+    at::Tensor w = weight.clone().requires_grad_(true);
+    auto fwd_bwd = [&] {
+      f.mutable_grad() = at::Tensor();
+      w.mutable_grad() = at::Tensor();
+      limoe::ops::sparse_conv3d_mapped(f, w, map).backward(grad);
+    };
+    const Timing f1 = with_threads(1, [&] { return time_it(opt.reps, fwd); });
+    const Timing f2 = with_threads(2, [&] { return time_it(opt.reps, fwd); });
+    const Timing fb1 = with_threads(1, [&] { return time_it(opt.reps, fwd_bwd); });
+    const Timing fb2 = with_threads(2, [&] { return time_it(opt.reps, fwd_bwd); });
+    // Dense baseline on the same shapes: one GEMM over all pairs, preallocated outputs
+    // (OpenBLAS with its own threads, as torch::mm runs in the networks).
+    at::Tensor a = at::randn({pairs, c}), b = at::randn({c, c}), y = at::empty({pairs, c});
+    at::Tensor gy = at::randn({pairs, c}), ga = at::empty({pairs, c}), gb = at::empty({c, c});
+    const Timing mm = time_it(opt.reps, [&] { at::mm_out(y, a, b); });
+    const Timing mm3 = time_it(opt.reps, [&] {
+      at::mm_out(y, a, b);
+      at::mm_out(ga, gy, b.t());
+      at::mm_out(gb, a.t(), gy);
+    });
+    auto gf = [](double fl, const Timing& t) { return fl / (t.median_ms * 1e6); };
+    std::printf(
+        "conv %-24s K=3 C=%3ld pairs %8ld | fwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense mm "
+        "%6.1f GFLOP/s | ratio %4.2f | fwd+bwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense %6.1f "
+        "| ratio %4.2f | 1->2T fwd %4.2fx fwd+bwd %4.2fx\n",
+        name.c_str(), c, pairs, f2.median_ms, gf(flops, f2), gf(flops, f1), gf(flops, mm),
+        gf(flops, f2) / gf(flops, mm), fb2.median_ms, gf(3 * flops, fb2), gf(3 * flops, fb1),
+        gf(3 * flops, mm3), gf(3 * flops, fb2) / gf(3 * flops, mm3), f1.median_ms / f2.median_ms,
+        fb1.median_ms / fb2.median_ms);
+  }
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::runtime_error("limoe_bench_ops: " + a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--reps") {
+      o.reps = std::stoi(value());
+    } else if (a == "--fixtures") {
+      o.fixtures = value();
+    } else if (a == "--channels") {
+      o.channels.clear();
+      const std::string v = value();
+      size_t p = 0;
+      while (p < v.size()) {
+        const size_t q = v.find(',', p);
+        o.channels.push_back(std::stoll(v.substr(p, q - p)));
+        p = q == std::string::npos ? v.size() : q + 1;
+      }
+    } else if (a == "--help" || a == "-h") {
+      std::printf("usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128]\n");
+      std::exit(0);
+    } else {
+      throw std::runtime_error("limoe_bench_ops: unknown argument " + a);
+    }
+  }
+  if (o.reps < 1) throw std::runtime_error("limoe_bench_ops: --reps must be >= 1");
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Options opt = parse(argc, argv);
+    at::manual_seed(0);
+    using OpenblasThreads = int (*)();
+    auto blas_threads = reinterpret_cast<OpenblasThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+    std::string load = "?";
+    if (std::ifstream la("/proc/loadavg"); la) std::getline(la, load);
+    std::printf("limoe_bench_ops: liblimoe_ops %s, tile kernel %s, OpenBLAS threads %d, reps %d "
+                "(median of reps after a warm-up), load average %s\n",
+                limoe::ops::library_version().c_str(), limoe::ops::cpu::tile_fma_isa(),
+                blas_threads ? blas_threads() : -1, opt.reps, load.c_str());
+    const at::Tensor kitti =
+        read_scan(opt.fixtures + "/squeezesegv3/sample_data/sequences/00/velodyne/000000.bin", 4);
+    const at::Tensor nusc = read_scan(
+        opt.fixtures +
+            "/mmdet3d/demo/data/nuscenes/"
+            "n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin",
+        5);
+    auto cubic = [](const at::Tensor& xyz, double size) {
+      return std::get<0>(limoe::ops::voxelize(xyz, at::zeros({xyz.size(0)}, at::kLong),
+                                              {size, size, size}));
+    };
+    auto cylindrical = [](const at::Tensor& xyz) {
+      at::Tensor x = xyz.select(1, 0), y = xyz.select(1, 1);
+      at::Tensor polar = at::stack({at::sqrt(x * x + y * y), at::atan2(y, x) * (180.0 / M_PI),
+                                    xyz.select(1, 2)}, 1);
+      return std::get<0>(limoe::ops::voxelize(polar, at::zeros({xyz.size(0)}, at::kLong),
+                                              {0.1, 1.0, 0.1}));
+    };
+    std::vector<std::pair<std::string, at::Tensor>> sets = {
+        {"kitti cubic 0.05", cubic(kitti, 0.05)},
+        {"kitti cyl 0.1/1deg/0.1", cylindrical(kitti)},
+        {"nuscenes cubic 0.05", cubic(nusc, 0.05)},
+    };
+    for (const auto& [name, coords] : sets) bench_maps(name, coords, opt);
+    for (const auto& [name, coords] : sets) bench_conv(name, coords, opt);
+    at::set_num_threads(2);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "limoe_bench_ops: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
