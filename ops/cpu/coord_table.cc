@@ -4,6 +4,7 @@
 #include <ATen/Parallel.h>
 #include <c10/util/Exception.h>
 
+#include <algorithm>
 #include <atomic>
 
 namespace limoe::ops::detail {
@@ -20,10 +21,19 @@ void fill_coord_table(hash::CoordHashTable& table, const int32_t* c, int64_t m, 
   // the lowest row that repeats an earlier one is reported after a sequential re-check.
   std::atomic<bool> duplicate{false};
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
-    for (int64_t r = begin; r < end; ++r) {
-      const int32_t* q = c + 4 * r;
-      if (table.insert(hash::pack(q[0], q[1], q[2], q[3]), static_cast<int32_t>(r)) != -1)
-        duplicate.store(true, std::memory_order_relaxed);
+    // Keys of a group are hashed and their home slots prefetched before any insert probes.
+    constexpr int64_t kGroup = 16;
+    uint64_t keys[kGroup];
+    for (int64_t r0 = begin; r0 < end; r0 += kGroup) {
+      const int64_t n = std::min(kGroup, end - r0);
+      for (int64_t i = 0; i < n; ++i) {
+        const int32_t* q = c + 4 * (r0 + i);
+        keys[i] = hash::pack(q[0], q[1], q[2], q[3]);
+        table.prefetch(keys[i]);
+      }
+      for (int64_t i = 0; i < n; ++i)
+        if (table.insert(keys[i], static_cast<int32_t>(r0 + i)) != -1)
+          duplicate.store(true, std::memory_order_relaxed);
     }
   });
   if (!duplicate.load()) return;

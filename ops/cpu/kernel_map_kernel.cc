@@ -39,10 +39,16 @@ at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
       m, detail::scratch_bytes(detail::ScratchSlot::kHashOutput, hash::CoordHashTable::storage_bytes(m)), false);
   detail::clear_parallel(dedup);
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
-    for (int64_t r = begin; r < end; ++r) {
-      const int32_t* q = c + 4 * r;
-      dedup.insert(hash::pack(q[0], floor_div(q[1], s), floor_div(q[2], s), floor_div(q[3], s)),
-                   0);
+    constexpr int64_t kGroup = 16;
+    uint64_t keys[kGroup];
+    for (int64_t r0 = begin; r0 < end; r0 += kGroup) {
+      const int64_t n = std::min(kGroup, end - r0);
+      for (int64_t i = 0; i < n; ++i) {
+        const int32_t* q = c + 4 * (r0 + i);
+        keys[i] = hash::pack(q[0], floor_div(q[1], s), floor_div(q[2], s), floor_div(q[3], s));
+        dedup.prefetch(keys[i]);
+      }
+      for (int64_t i = 0; i < n; ++i) dedup.insert(keys[i], 0);
     }
   });
   std::vector<uint64_t> keys;
