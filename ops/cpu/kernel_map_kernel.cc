@@ -12,6 +12,7 @@
 #include "ops/cpu/checks.h"
 #include "ops/cpu/coord_table.h"
 #include "ops/cpu/kernels.h"
+#include "ops/cpu/parallel.h"
 #include "ops/cpu/scratch.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/hash/sort_keys.h"
@@ -131,7 +132,8 @@ inline void keys_transposed(const Geometry& g, const int32_t* q, uint64_t* keys)
               hash::pack(q[0], quo[0][u], quo[1][v], quo[2][w]);
 }
 
-constexpr int64_t kLookupGroup = 8;  // outputs whose lookups are prefetched together
+constexpr int64_t kLookupGroup = 8;    // outputs whose lookups are prefetched together
+constexpr int64_t kLookupChunk = 1024;  // outputs per work item
 
 // Neighbour rows nb[r * k3 + k] (k < kmax) for outputs [begin, end): keys of a group of outputs
 // are computed and their home slots prefetched before any probe runs.
@@ -210,7 +212,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
     at::parallel_for(0, mo, 4096, [&](int64_t begin, int64_t end) {
       std::fill(nb + begin * k3, nb + end * k3, -1);
     });
-    at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
+    detail::parallel_items((mo + kLookupChunk - 1) / kLookupChunk, [&](int64_t ch) {
+      const int64_t begin = ch * kLookupChunk, end = std::min(mo, begin + kLookupChunk);
       lookup_rows(table, g, o, begin, end, centre, nb);
       for (int64_t r = begin; r < end; ++r) {
         int32_t* row = nb + r * k3;
@@ -220,7 +223,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
       }
     });
   } else {
-    at::parallel_for(0, mo, 512, [&](int64_t begin, int64_t end) {
+    detail::parallel_items((mo + kLookupChunk - 1) / kLookupChunk, [&](int64_t ch) {
+      const int64_t begin = ch * kLookupChunk, end = std::min(mo, begin + kLookupChunk);
       lookup_rows(table, g, o, begin, end, k3, nb);
     });
   }
@@ -228,13 +232,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
   // Compaction: counts per (chunk, offset), then each chunk writes its part of every offset.
   const int64_t chunks = (mo + kChunk - 1) / kChunk;
   std::vector<int64_t> pos(chunks * k3, 0);
-  at::parallel_for(0, chunks, 1, [&](int64_t cb, int64_t ce) {
-    for (int64_t ch = cb; ch < ce; ++ch) {
-      int64_t* cnt = pos.data() + ch * k3;
-      const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
-      for (int64_t r = lo; r < hi; ++r)
-        for (int64_t k = 0; k < k3; ++k) cnt[k] += nb[r * k3 + k] >= 0;
-    }
+  detail::parallel_items(chunks, [&](int64_t ch) {
+    int64_t* cnt = pos.data() + ch * k3;
+    const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
+    for (int64_t r = lo; r < hi; ++r)
+      for (int64_t k = 0; k < k3; ++k) cnt[k] += nb[r * k3 + k] >= 0;
   });
   int64_t* cnt_out = counts.data_ptr<int64_t>();
   int64_t total = 0;
@@ -252,18 +254,16 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
   at::Tensor out_index = at::empty({total}, at::kInt);
   int32_t* ii = in_index.data_ptr<int32_t>();
   int32_t* oi = out_index.data_ptr<int32_t>();
-  at::parallel_for(0, chunks, 1, [&](int64_t cb, int64_t ce) {
-    for (int64_t ch = cb; ch < ce; ++ch) {
-      const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
-      for (int64_t k = 0; k < k3; ++k) {
-        int64_t p = pos[ch * k3 + k];
-        for (int64_t r = lo; r < hi; ++r) {
-          const int32_t v = nb[r * k3 + k];
-          if (v >= 0) {
-            ii[p] = v;
-            oi[p] = static_cast<int32_t>(r);
-            ++p;
-          }
+  detail::parallel_items(chunks, [&](int64_t ch) {
+    const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
+    for (int64_t k = 0; k < k3; ++k) {
+      int64_t p = pos[ch * k3 + k];
+      for (int64_t r = lo; r < hi; ++r) {
+        const int32_t v = nb[r * k3 + k];
+        if (v >= 0) {
+          ii[p] = v;
+          oi[p] = static_cast<int32_t>(r);
+          ++p;
         }
       }
     }

@@ -16,6 +16,7 @@
 
 #include "ops/cpu/checks.h"
 #include "ops/cpu/kernels.h"
+#include "ops/cpu/parallel.h"
 #include "ops/cpu/scratch.h"
 #include "ops/cpu/tile_gemm.h"
 
@@ -127,43 +128,41 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
   const int64_t blocks = (dst_rows + block - 1) / block;
   const int64_t src_bytes = src_cols * static_cast<int64_t>(sizeof(T));
   const int64_t dst_bytes = dst_cols * static_cast<int64_t>(sizeof(T));
-  at::parallel_for(0, blocks, 1, [&](int64_t bb, int64_t be) {
+  detail::parallel_items(blocks, [&](int64_t b) {
     const T* a_rows[kGroupRows];
     T* c_rows[kGroupRows];
-    for (int64_t b = bb; b < be; ++b) {
-      const int32_t lo = static_cast<int32_t>(b * block);
-      const int32_t hi = static_cast<int32_t>(std::min(dst_rows, (b + 1) * block));
-      for (int64_t k = 0; k < k3; ++k) {
-        const int32_t* seg_begin = pr.dst + pr.start[k];
-        const int32_t* seg_end = pr.dst + pr.start[k + 1];
-        if (seg_begin == seg_end) continue;
-        const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
-        const int32_t* last = std::lower_bound(first, seg_end, hi);
-        const T* panel = packed + k * panel_size;
-        int64_t rows = 0;
-        for (const int32_t* q = first; q < last; ++q) {
-          const int64_t p = q - pr.dst;
-          // Rows one group ahead: their misses overlap with this group's arithmetic.
-          if (q + kGroupRows < last) {
-            const char* sa = reinterpret_cast<const char*>(
-                src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
-            const char* da = reinterpret_cast<const char*>(
-                dst + static_cast<int64_t>(q[kGroupRows]) * dst_cols);
-            for (int64_t b = 0; b < src_bytes; b += 64) __builtin_prefetch(sa + b);
-            for (int64_t b = 0; b < dst_bytes; b += 64) __builtin_prefetch(da + b, 1);
-          }
-          // A repeated destination (hand-made maps only) starts a new call: C rows must not
-          // alias inside one tile_fma.
-          if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
-            tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
-            rows = 0;
-          }
-          a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
-          c_rows[rows] = dst + static_cast<int64_t>(*q) * dst_cols;
-          ++rows;
+    const int32_t lo = static_cast<int32_t>(b * block);
+    const int32_t hi = static_cast<int32_t>(std::min(dst_rows, (b + 1) * block));
+    for (int64_t k = 0; k < k3; ++k) {
+      const int32_t* seg_begin = pr.dst + pr.start[k];
+      const int32_t* seg_end = pr.dst + pr.start[k + 1];
+      if (seg_begin == seg_end) continue;
+      const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
+      const int32_t* last = std::lower_bound(first, seg_end, hi);
+      const T* panel = packed + k * panel_size;
+      int64_t rows = 0;
+      for (const int32_t* q = first; q < last; ++q) {
+        const int64_t p = q - pr.dst;
+        // Rows one group ahead: their misses overlap with this group's arithmetic.
+        if (q + kGroupRows < last) {
+          const char* sa = reinterpret_cast<const char*>(
+              src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
+          const char* da = reinterpret_cast<const char*>(
+              dst + static_cast<int64_t>(q[kGroupRows]) * dst_cols);
+          for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
+          for (int64_t off = 0; off < dst_bytes; off += 64) __builtin_prefetch(da + off, 1);
         }
-        if (rows > 0) tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
+        // A repeated destination (hand-made maps only) starts a new call: C rows must not
+        // alias inside one tile_fma.
+        if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
+          tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
+          rows = 0;
+        }
+        a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
+        c_rows[rows] = dst + static_cast<int64_t>(*q) * dst_cols;
+        ++rows;
       }
+      if (rows > 0) tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
     }
   });
 }
@@ -215,28 +214,26 @@ void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, const
                                std::max<int64_t>(1, partials * wsize));
   std::fill(part, part + partials * wsize, T(0));
   const int64_t ntasks = static_cast<int64_t>(tasks.size());
-  at::parallel_for(0, ntasks, 1, [&](int64_t tb, int64_t te) {
+  detail::parallel_items(ntasks, [&](int64_t t) {
     std::vector<const T*> a_ptrs(kSub), b_ptrs(kSub);
     std::vector<T*> c_rows(cin);
-    for (int64_t t = tb; t < te; ++t) {
-      const Task& task = tasks[t];
-      T* c = task.partial < 0 ? gw + task.k * wsize : part + task.partial * wsize;
-      for (int64_t i = 0; i < cin; ++i) c_rows[i] = c + i * cout;
-      for (int64_t p0 = task.begin; p0 < task.end; p0 += kSub) {
-        const int64_t n = std::min(kSub, task.end - p0);
-        for (int64_t r = 0; r < n; ++r) {
-          a_ptrs[r] = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
-          b_ptrs[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
-        }
-        const int64_t next_end = std::min(task.end, p0 + n + kSub);
-        for (int64_t q = p0 + n; q < next_end; ++q) {
-          const char* a = reinterpret_cast<const char*>(feats + static_cast<int64_t>(pr.src[q]) * cin);
-          const char* b = reinterpret_cast<const char*>(grad + static_cast<int64_t>(pr.dst[q]) * cout);
-          for (int64_t o = 0; o < cin * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(a + o);
-          for (int64_t o = 0; o < cout * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(b + o);
-        }
-        tile_fma_outer(cin, cout, n, a_ptrs.data(), b_ptrs.data(), c_rows.data());
+    const Task& task = tasks[t];
+    T* c = task.partial < 0 ? gw + task.k * wsize : part + task.partial * wsize;
+    for (int64_t i = 0; i < cin; ++i) c_rows[i] = c + i * cout;
+    for (int64_t p0 = task.begin; p0 < task.end; p0 += kSub) {
+      const int64_t n = std::min(kSub, task.end - p0);
+      for (int64_t r = 0; r < n; ++r) {
+        a_ptrs[r] = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
+        b_ptrs[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
       }
+      const int64_t next_end = std::min(task.end, p0 + n + kSub);
+      for (int64_t q = p0 + n; q < next_end; ++q) {
+        const char* a = reinterpret_cast<const char*>(feats + static_cast<int64_t>(pr.src[q]) * cin);
+        const char* b = reinterpret_cast<const char*>(grad + static_cast<int64_t>(pr.dst[q]) * cout);
+        for (int64_t o = 0; o < cin * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(a + o);
+        for (int64_t o = 0; o < cout * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(b + o);
+      }
+      tile_fma_outer(cin, cout, n, a_ptrs.data(), b_ptrs.data(), c_rows.data());
     }
   });
   if (partials == 0) return;
