@@ -4,6 +4,7 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <atomic>
 #include <sstream>
 
@@ -61,7 +62,7 @@ void check_index_dtype(const at::Tensor& t, const char* op, const char* name) {
               " must be int32 or int64, got ", describe(t));
 }
 
-void check_coords(const at::Tensor& coords, const char* op, const char* name) {
+bool check_coords(const at::Tensor& coords, const char* op, const char* name) {
   check_shape(coords, op, name, {-1, 4});
   check_dtype(coords, op, name, at::kInt);
   TORCH_CHECK(coords.is_contiguous(), op, ": ", name, " must be contiguous");
@@ -69,7 +70,9 @@ void check_coords(const at::Tensor& coords, const char* op, const char* name) {
   const int64_t m = coords.size(0);
   // The lowest offending row wins, whatever the thread count, so the message is reproducible.
   std::atomic<int64_t> first_bad{m};
+  std::atomic<bool> ascending{true};
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
+    bool up = true;
     for (int64_t i = begin; i < end; ++i) {
       const int32_t* r = c + 4 * i;
       if (!hash::batch_fits(r[0]) || !hash::coord_fits(r[1]) || !hash::coord_fits(r[2]) ||
@@ -79,7 +82,12 @@ void check_coords(const at::Tensor& coords, const char* op, const char* name) {
         }
         return;
       }
+      if (i > 0 && up) {
+        const int32_t* q = r - 4;
+        up = std::lexicographical_compare(q, q + 4, r, r + 4);
+      }
     }
+    if (!up) ascending.store(false, std::memory_order_relaxed);
   });
   const int64_t bad = first_bad.load();
   if (bad < m) {
@@ -90,6 +98,7 @@ void check_coords(const at::Tensor& coords, const char* op, const char* name) {
                 hash::describe_unpackable(field, r[field]),
                 " (coordinates are packed into 64-bit keys: batch 12 bits, x/y/z 17 bits each)");
   }
+  return ascending.load();
 }
 
 }  // namespace limoe::ops::detail

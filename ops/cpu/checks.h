@@ -22,7 +22,9 @@ void check_dtype(const at::Tensor& t, const char* op, const char* name, at::Scal
 void check_index_dtype(const at::Tensor& t, const char* op, const char* name);
 
 // The packed-key limits of ops/hash/coord_hash.h on every row of coords ([M, 4] int32, batch
-// first): a value that does not fit is reported with its row and column.
-void check_coords(const at::Tensor& coords, const char* op, const char* name);
+// first): a value that does not fit is reported with its row and column. Returns whether the
+// rows strictly ascend in (b, x, y, z) order (as voxelize and downsampled maps produce them),
+// which some kernels exploit.
+bool check_coords(const at::Tensor& coords, const char* op, const char* name);
 
 }  // namespace limoe::ops::detail

@@ -1,7 +1,7 @@
 // CPU kernel of limoe::build_kernel_map: input coordinates go into our open-addressing table;
 // every output looks up its K^3 candidate inputs into a neighbour table [num_out, K^3], which is
 // then compacted into pairs grouped by offset (ascending output within an offset). Submanifold
-// maps with odd K look up only half the offsets: pair (o, k, i) implies (i, K^3-1-k, o).
+// maps of sorted coordinates with odd K look up only half the offsets (see `mirror`).
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>
@@ -135,10 +135,10 @@ inline void keys_transposed(const Geometry& g, const int32_t* q, uint64_t* keys)
 constexpr int64_t kLookupGroup = 8;    // outputs whose lookups are prefetched together
 constexpr int64_t kLookupChunk = 1024;  // outputs per work item
 
-// Neighbour rows nb[r * k3 + k] (k < kmax) for outputs [begin, end): keys of a group of outputs
-// are computed and their home slots prefetched before any probe runs.
+// Neighbour rows nb[r * cols + k] (k < kmax) for outputs [begin, end): keys of a group of
+// outputs are computed and their home slots prefetched before any probe runs.
 void lookup_rows(const hash::CoordHashTable& table, const Geometry& g, const int32_t* o,
-                 int64_t begin, int64_t end, int64_t kmax, int32_t* nb) {
+                 int64_t begin, int64_t end, int64_t kmax, int64_t cols, int32_t* nb) {
   const int64_t k3 = g.k3;
   std::vector<uint64_t> keys(kLookupGroup * k3);
   for (int64_t r0 = begin; r0 < end; r0 += kLookupGroup) {
@@ -154,7 +154,7 @@ void lookup_rows(const hash::CoordHashTable& table, const Geometry& g, const int
     }
     for (int64_t r = r0; r < r1; ++r) {
       const uint64_t* kr = keys.data() + (r - r0) * k3;
-      int32_t* row = nb + r * k3;
+      int32_t* row = nb + r * cols;
       for (int64_t k = 0; k < kmax; ++k)
         row[k] = kr[k] == hash::kEmptyKey ? -1 : table.find(kr[k]);
     }
@@ -171,7 +171,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
               stride);
   TORCH_CHECK(dilation >= 1 && dilation <= 65536, kOp,
               ": dilation must be in [1, 65536], got ", dilation);
-  detail::check_coords(coords, kOp, "coords");
+  const bool ascending = detail::check_coords(coords, kOp, "coords");
   const bool given = out_coords.has_value() && out_coords->defined();
   TORCH_CHECK(given || !transposed || stride == 1, kOp,
               ": a transposed map with stride ", stride,
@@ -200,34 +200,23 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
   detail::clear_parallel(table);
   detail::fill_coord_table(table, c, m, kOp, "coords");
 
-  const int32_t* o = oc.data_ptr<int32_t>();
-  int32_t* nb = detail::scratch<int32_t>(detail::ScratchSlot::kNeighbours, mo * k3);
-  const bool mirror = !transposed && stride == 1 && kernel % 2 == 1 && oc.is_same(coords);
+  // Submanifold maps of ascending coordinates with odd K look up only the offsets below the
+  // centre: pair (o, k, i) implies (i, K^3-1-k, o), and because translation keeps the
+  // (b, x, y, z) order, offset K^3-1-k is offset k with in and out swapped, already sorted.
+  const bool mirror = !transposed && stride == 1 && kernel % 2 == 1 && oc.is_same(coords) &&
+                      ascending;
+  const int64_t centre = (k3 - 1) / 2;
   // The schema promises fresh outputs (TorchScript's alias analysis relies on it).
   if (oc.is_same(coords) || given) oc = oc.clone();
-  o = oc.data_ptr<int32_t>();
-  const int64_t centre = (k3 - 1) / 2;
-  if (mirror) {
-    // Mirrored entries are written by other rows' lookups, so the table starts empty.
-    at::parallel_for(0, mo, 4096, [&](int64_t begin, int64_t end) {
-      std::fill(nb + begin * k3, nb + end * k3, -1);
-    });
-    detail::parallel_items((mo + kLookupChunk - 1) / kLookupChunk, [&](int64_t ch) {
-      const int64_t begin = ch * kLookupChunk, end = std::min(mo, begin + kLookupChunk);
-      lookup_rows(table, g, o, begin, end, centre, nb);
-      for (int64_t r = begin; r < end; ++r) {
-        int32_t* row = nb + r * k3;
-        row[centre] = static_cast<int32_t>(r);
-        for (int64_t k = 0; k < centre; ++k)
-          if (row[k] >= 0) nb[row[k] * k3 + (k3 - 1 - k)] = static_cast<int32_t>(r);
-      }
-    });
-  } else {
-    detail::parallel_items((mo + kLookupChunk - 1) / kLookupChunk, [&](int64_t ch) {
-      const int64_t begin = ch * kLookupChunk, end = std::min(mo, begin + kLookupChunk);
-      lookup_rows(table, g, o, begin, end, k3, nb);
-    });
-  }
+  const int32_t* o = oc.data_ptr<int32_t>();
+  const int64_t cols = mirror ? centre + 1 : k3;  // neighbour-table columns
+  int32_t* nb = detail::scratch<int32_t>(detail::ScratchSlot::kNeighbours, mo * cols);
+  detail::parallel_items((mo + kLookupChunk - 1) / kLookupChunk, [&](int64_t ch) {
+    const int64_t begin = ch * kLookupChunk, end = std::min(mo, begin + kLookupChunk);
+    lookup_rows(table, g, o, begin, end, mirror ? centre : k3, cols, nb);
+    if (mirror)
+      for (int64_t r = begin; r < end; ++r) nb[r * cols + centre] = static_cast<int32_t>(r);
+  });
 
   // Compaction: counts per (chunk, offset), then each chunk writes its part of every offset.
   const int64_t chunks = (mo + kChunk - 1) / kChunk;
@@ -236,7 +225,9 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
     int64_t* cnt = pos.data() + ch * k3;
     const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
     for (int64_t r = lo; r < hi; ++r)
-      for (int64_t k = 0; k < k3; ++k) cnt[k] += nb[r * k3 + k] >= 0;
+      for (int64_t k = 0; k < cols; ++k) cnt[k] += nb[r * cols + k] >= 0;
+    if (mirror)
+      for (int64_t k = 0; k < centre; ++k) cnt[k3 - 1 - k] = cnt[k];
   });
   int64_t* cnt_out = counts.data_ptr<int64_t>();
   int64_t total = 0;
@@ -256,14 +247,20 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
   int32_t* oi = out_index.data_ptr<int32_t>();
   detail::parallel_items(chunks, [&](int64_t ch) {
     const int64_t lo = ch * kChunk, hi = std::min(mo, lo + kChunk);
-    for (int64_t k = 0; k < k3; ++k) {
+    for (int64_t k = 0; k < cols; ++k) {
       int64_t p = pos[ch * k3 + k];
+      const bool swap = mirror && k < centre;
+      int64_t q = swap ? pos[ch * k3 + (k3 - 1 - k)] : 0;
       for (int64_t r = lo; r < hi; ++r) {
-        const int32_t v = nb[r * k3 + k];
-        if (v >= 0) {
-          ii[p] = v;
-          oi[p] = static_cast<int32_t>(r);
-          ++p;
+        const int32_t v = nb[r * cols + k];
+        if (v < 0) continue;
+        ii[p] = v;
+        oi[p] = static_cast<int32_t>(r);
+        ++p;
+        if (swap) {
+          ii[q] = static_cast<int32_t>(r);
+          oi[q] = v;
+          ++q;
         }
       }
     }

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <limits>
 #include <numeric>
 #include <vector>
 
@@ -35,8 +36,34 @@ struct Pairs {
   at::Tensor keep_src, keep_dst;
 };
 
-at::Tensor as_int32(const at::Tensor& t) {
-  return t.scalar_type() == at::kInt ? t.contiguous() : t.to(at::kInt).contiguous();
+// One pass per offset (in parallel): range-checks in and out against the row counts, narrows
+// int64 lists to int32, and notes whether the destinations of the offset ascend.
+template <typename I>
+void scan_pairs(const I* in, const I* out, const std::vector<int64_t>& start, int64_t num_in,
+                int64_t num_out, bool by_out, int32_t* src32, int32_t* dst32,
+                std::vector<char>& sorted, std::atomic<int64_t>& first_bad) {
+  const int64_t k3 = static_cast<int64_t>(start.size()) - 1;
+  detail::parallel_items(k3, [&](int64_t k) {
+    bool ascending = true;
+    int64_t prev = std::numeric_limits<int64_t>::min();
+    for (int64_t p = start[k]; p < start[k + 1]; ++p) {
+      const int64_t i = in[p], o = out[p];
+      if (i < 0 || i >= num_in || o < 0 || o >= num_out) {
+        int64_t cur = first_bad.load();
+        while (p < cur && !first_bad.compare_exchange_weak(cur, p)) {
+        }
+        return;
+      }
+      const int64_t d = by_out ? o : i;
+      ascending = ascending && d >= prev;
+      prev = d;
+      if (src32) {
+        src32[p] = static_cast<int32_t>(by_out ? i : o);
+        dst32[p] = static_cast<int32_t>(d);
+      }
+    }
+    sorted[k] = ascending;
+  });
 }
 
 // Validates the map against the row counts and orders each offset by destination (stable), so
@@ -49,23 +76,13 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
                   in_index.numel() == out_index.numel(),
               kOp, ": in_index and out_index must be [P] with the same P, got ",
               detail::describe(in_index), " and ", detail::describe(out_index));
+  TORCH_CHECK(in_index.scalar_type() == out_index.scalar_type(), kOp,
+              ": in_index and out_index must have the same dtype, got ",
+              detail::describe(in_index), " and ", detail::describe(out_index));
   detail::check_dtype(offset_counts, kOp, "offset_counts", at::kLong);
   TORCH_CHECK(offset_counts.dim() == 1, kOp, ": offset_counts must be [K^3], got ",
               detail::describe(offset_counts));
-  // Range checks before narrowing int64 lists to int32.
   const int64_t p_total = in_index.numel();
-  auto check_range = [&](const at::Tensor& t, int64_t limit, const char* name) {
-    if (p_total == 0) return;
-    const int64_t lo = t.min().item<int64_t>(), hi = t.max().item<int64_t>();
-    if (lo >= 0 && hi < limit) return;
-    const at::Tensor bad = at::nonzero((t < 0).logical_or(t >= limit)).view(-1);
-    const int64_t p = bad[0].item<int64_t>();
-    TORCH_CHECK(false, kOp, ": ", name, "[", p, "] = ", t[p].item<int64_t>(), " is outside [0, ",
-                limit, ")");
-  };
-  check_range(in_index, num_in, "in_index (rows of feats)");
-  check_range(out_index, num_out, "out_index (num_out)");
-
   Pairs pr;
   const at::Tensor counts = offset_counts.contiguous();
   const int64_t k3 = counts.numel();
@@ -77,32 +94,49 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
   }
   TORCH_CHECK(pr.start[k3] == p_total, kOp, ": offset_counts sum to ", pr.start[k3], " but ",
               p_total, " pairs are given");
-  at::Tensor src = as_int32(by_out ? in_index : out_index);
-  at::Tensor dst = as_int32(by_out ? out_index : in_index);
+
+  const at::Tensor in_c = in_index.contiguous(), out_c = out_index.contiguous();
+  const bool narrow = in_c.scalar_type() == at::kLong;
+  at::Tensor src, dst;
+  if (narrow) {
+    src = at::empty({p_total}, at::kInt);
+    dst = at::empty({p_total}, at::kInt);
+  } else {
+    src = by_out ? in_c : out_c;
+    dst = by_out ? out_c : in_c;
+  }
+  std::vector<char> sorted(k3, 1);
+  std::atomic<int64_t> first_bad{p_total};
+  if (narrow)
+    scan_pairs(in_c.data_ptr<int64_t>(), out_c.data_ptr<int64_t>(), pr.start, num_in, num_out,
+               by_out, src.data_ptr<int32_t>(), dst.data_ptr<int32_t>(), sorted, first_bad);
+  else
+    scan_pairs(in_c.data_ptr<int32_t>(), out_c.data_ptr<int32_t>(), pr.start, num_in, num_out,
+               by_out, nullptr, nullptr, sorted, first_bad);
+  const int64_t bad = first_bad.load();
+  if (bad < p_total) {
+    const int64_t i = in_c[bad].item<int64_t>(), o = out_c[bad].item<int64_t>();
+    TORCH_CHECK(i >= 0 && i < num_in, kOp, ": in_index[", bad, "] = ", i,
+                " is outside [0, ", num_in, ") (rows of feats)");
+    TORCH_CHECK(false, kOp, ": out_index[", bad, "] = ", o, " is outside [0, ", num_out,
+                ") (num_out)");
+  }
   const int32_t* s = src.data_ptr<int32_t>();
   const int32_t* d = dst.data_ptr<int32_t>();
-  std::vector<char> sorted(k3, 1);
-  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
-    for (int64_t k = kb; k < ke; ++k)
-      sorted[k] = std::is_sorted(d + pr.start[k], d + pr.start[k + 1]);
-  });
   if (std::find(sorted.begin(), sorted.end(), 0) != sorted.end()) {
     at::Tensor s2 = src.clone(), d2 = dst.clone();
     int32_t* ss = s2.data_ptr<int32_t>();
     int32_t* dd = d2.data_ptr<int32_t>();
-    at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
-      std::vector<int64_t> order;
-      for (int64_t k = kb; k < ke; ++k) {
-        if (sorted[k]) continue;
-        const int64_t lo = pr.start[k], hi = pr.start[k + 1];
-        order.resize(hi - lo);
-        std::iota(order.begin(), order.end(), lo);
-        std::stable_sort(order.begin(), order.end(),
-                         [&](int64_t a, int64_t b) { return d[a] < d[b]; });
-        for (int64_t p = lo; p < hi; ++p) {
-          ss[p] = s[order[p - lo]];
-          dd[p] = d[order[p - lo]];
-        }
+    detail::parallel_items(k3, [&](int64_t k) {
+      if (sorted[k]) return;
+      const int64_t lo = pr.start[k], hi = pr.start[k + 1];
+      std::vector<int64_t> order(hi - lo);
+      std::iota(order.begin(), order.end(), lo);
+      std::stable_sort(order.begin(), order.end(),
+                       [&](int64_t x, int64_t y) { return d[x] < d[y]; });
+      for (int64_t p = lo; p < hi; ++p) {
+        ss[p] = s[order[p - lo]];
+        dd[p] = d[order[p - lo]];
       }
     });
     src = s2;
@@ -115,7 +149,7 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
   return pr;
 }
 
-// dst[d] += src[s] x B_k for every pair (s -> d) of every offset k, with B_k packed (tile_gemm.h)
+// dst = 0, then dst[d] += src[s] x B_k for every pair (s -> d) of every offset k, with B_k packed (tile_gemm.h)
 // at packed + k * panel_size. Blocks of destination rows run in parallel; each block walks the
 // offsets in order and finds its pairs by binary search.
 template <typename T>
@@ -133,6 +167,8 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
     T* c_rows[kGroupRows];
     const int32_t lo = static_cast<int32_t>(b * block);
     const int32_t hi = static_cast<int32_t>(std::min(dst_rows, (b + 1) * block));
+    // The block's rows start at zero, written by the thread that accumulates into them.
+    std::fill(dst + lo * dst_cols, dst + hi * dst_cols, T(0));
     for (int64_t k = 0; k < k3; ++k) {
       const int32_t* seg_begin = pr.dst + pr.start[k];
       const int32_t* seg_end = pr.dst + pr.start[k + 1];
@@ -175,15 +211,14 @@ const T* pack_weights(const T* w, int64_t k3, int64_t rows, int64_t cols, bool t
   const int64_t ncols = transpose ? rows : cols;
   panel_size = packed_b_size<T>(kdim, ncols);
   T* packed = detail::scratch<T>(detail::ScratchSlot::kPackedWeight, k3 * panel_size);
-  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
-    for (int64_t k = kb; k < ke; ++k) {
-      const T* wk = w + k * rows * cols;
-      if (transpose)
-        pack_b_transposed(wk, cols, kdim, ncols, packed + k * panel_size);
-      else
-        pack_b(wk, cols, kdim, ncols, packed + k * panel_size);
-    }
-  });
+  // Sequential: a few hundred KiB of copies, cheaper than one more parallel region.
+  for (int64_t k = 0; k < k3; ++k) {
+    const T* wk = w + k * rows * cols;
+    if (transpose)
+      pack_b_transposed(wk, cols, kdim, ncols, packed + k * panel_size);
+    else
+      pack_b(wk, cols, kdim, ncols, packed + k * panel_size);
+  }
   return packed;
 }
 
@@ -271,8 +306,8 @@ at::Tensor sparse_conv3d_mapped_cpu(const at::Tensor& feats, const at::Tensor& w
   check_conv_args(feats, weight, offset_counts, num_out);
   const Pairs pr = make_pairs(in_index, out_index, offset_counts, feats.size(0), num_out, true);
   const int64_t cin = feats.size(1), cout = weight.size(2), k3 = weight.size(0);
-  at::Tensor out = at::zeros({num_out, cout}, feats.options());
-  if (pr.start[k3] == 0 || cin == 0 || cout == 0) return out;
+  if (pr.start[k3] == 0 || cin == 0 || cout == 0) return at::zeros({num_out, cout}, feats.options());
+  at::Tensor out = at::empty({num_out, cout}, feats.options());
   const at::Tensor f = feats.contiguous(), w = weight.contiguous();
   AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_mapped", [&] {
     int64_t panel = 0;
@@ -295,9 +330,11 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
   const at::Tensor f = feats.contiguous(), w = weight.contiguous();
   at::Tensor grad_feats, grad_weight;
   if (need_feats) {
-    grad_feats = at::zeros({n, cin}, feats.options());
     const Pairs pr = make_pairs(in_index, out_index, offset_counts, n, num_out, false);
-    if (pr.start[k3] > 0 && cin > 0 && cout > 0) {
+    if (pr.start[k3] == 0 || cin == 0 || cout == 0) {
+      grad_feats = at::zeros({n, cin}, feats.options());
+    } else {
+      grad_feats = at::empty({n, cin}, feats.options());
       AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_grad_feats", [&] {
         int64_t panel = 0;
         const scalar_t* packed =

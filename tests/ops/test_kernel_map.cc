@@ -128,6 +128,12 @@ TEST_CASE("kernel map with given out_coords and empty inputs", "[ops][kernel_map
   KernelMap m = limoe::ops::build_kernel_map(in, 3, 1, 1, false, out);
   CHECK((map_pairs(m) == brute_force(in, out, 3, 1, 1, false)));
   CHECK(at::equal(m.out_coords, out));
+  // Unsorted coordinates take the path without mirrored offsets; same pairs as brute force.
+  at::Tensor shuffled = in.index_select(0, at::randperm(in.size(0)));
+  for (int64_t K : {3, 2}) {
+    KernelMap u = limoe::ops::build_kernel_map(shuffled, K, 1, 1, false, c10::nullopt);
+    CHECK((map_pairs(u) == brute_force(shuffled, shuffled, K, 1, 1, false)));
+  }
   at::Tensor none = at::empty({0, 4}, at::kInt);
   KernelMap e = limoe::ops::build_kernel_map(none, 3, 2, 1, false, c10::nullopt);
   CHECK(e.out_coords.size(0) == 0);
