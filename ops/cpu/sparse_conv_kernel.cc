@@ -2,8 +2,8 @@
 // the register-tile kernel of tile_gemm.h. Parallel over blocks of destination rows (outputs for
 // the forward, inputs for the feature gradient): every destination element is one FMA chain over
 // (offset ascending, pair ascending), so results are bit-identical for any thread count and no
-// atomics are needed. Weight gradients go per (offset, fixed-size pair chunk) into private
-// partials that are added in chunk order. No BLAS call runs inside a parallel region (the
+// atomics are needed. Weight gradients go per fixed output superblock into private partials
+// that are added in superblock order. No BLAS call runs inside a parallel region (the
 // OpenBLAS-vs-OpenMP oversubscription trap of TOOLCHAIN.md §8).
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -222,64 +222,71 @@ const T* pack_weights(const T* w, int64_t k3, int64_t rows, int64_t cols, bool t
   return packed;
 }
 
-// gw[k] = sum over pairs (i -> o) of offset k of feats[i]^T grad[o]. Tasks are (offset, chunk of
-// a fixed number of pairs); the first chunk of an offset writes gw[k], later ones private
-// partials that are then added in chunk order.
+// gw[k] = sum over pairs (i -> o) of offset k of feats[i]^T grad[o], pairs sorted by o within
+// each offset. The outputs are cut into S fixed superblocks (S depends on the sizes only, not on
+// the thread count); each superblock walks its outputs block by block and, per block, all
+// offsets, so a block's gradient rows and their neighbours' feature rows stay in L2 across the
+// K^3 offsets instead of being streamed from memory once per offset. Superblock s sums into its
+// own partial gW; partials are added in superblock order.
 template <typename T>
-void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, const Pairs& pr,
-                 T* gw) {
+void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, int64_t num_out,
+                 const Pairs& pr, T* gw) {
   const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
-  const int64_t chunk = std::max<int64_t>(4096, cin * cout / 4);
-  // Pairs per kernel call: their feature and gradient rows are read through pointers (never
-  // copied) from L2 while every register tile of gW[k] walks over them; the rows of the next
-  // call are prefetched meanwhile. (Copying them into packed buffers first cost more than it
-  // saved: at C = 32 the copies took 40% of the time.)
-  constexpr int64_t kSub = 256;
-  struct Task {
-    int64_t k, begin, end, partial;  // partial < 0: write into gw[k]
-  };
-  std::vector<Task> tasks;
-  int64_t partials = 0;
-  for (int64_t k = 0; k < k3; ++k)
-    for (int64_t p = pr.start[k]; p < pr.start[k + 1]; p += chunk)
-      tasks.push_back({k, p, std::min(p + chunk, pr.start[k + 1]),
-                       p == pr.start[k] ? -1 : partials++});
   const int64_t wsize = cin * cout;
-  T* part = detail::scratch<T>(detail::ScratchSlot::kGradPartial,
-                               std::max<int64_t>(1, partials * wsize));
-  std::fill(part, part + partials * wsize, T(0));
-  const int64_t ntasks = static_cast<int64_t>(tasks.size());
-  detail::parallel_items(ntasks, [&](int64_t t) {
-    std::vector<const T*> a_ptrs(kSub), b_ptrs(kSub);
+  const int64_t row_bytes = (cin + cout) * static_cast<int64_t>(sizeof(T));
+  // Pairs per kernel call: their rows are read through pointers (never copied) while every
+  // register tile of gW[k] walks over them; the rows of the next call are prefetched.
+  const int64_t sub = std::clamp<int64_t>((128 << 10) / row_bytes, 64, 256);
+  const int64_t block = 512;  // outputs per block (any size gives the same result)
+  int64_t supers = std::clamp<int64_t>(num_out / 4096, 1, 16);
+  while (supers > 1 && supers * k3 * wsize * static_cast<int64_t>(sizeof(T)) > (32 << 20))
+    --supers;
+  T* part = supers == 1 ? gw : detail::scratch<T>(detail::ScratchSlot::kGradPartial,
+                                                  supers * k3 * wsize);
+  detail::parallel_items(supers, [&](int64_t sb) {
+    T* mine = part + sb * k3 * wsize;
+    std::fill(mine, mine + k3 * wsize, T(0));
+    std::vector<const T*> a_ptrs(sub), b_ptrs(sub);
     std::vector<T*> c_rows(cin);
-    const Task& task = tasks[t];
-    T* c = task.partial < 0 ? gw + task.k * wsize : part + task.partial * wsize;
-    for (int64_t i = 0; i < cin; ++i) c_rows[i] = c + i * cout;
-    for (int64_t p0 = task.begin; p0 < task.end; p0 += kSub) {
-      const int64_t n = std::min(kSub, task.end - p0);
-      for (int64_t r = 0; r < n; ++r) {
-        a_ptrs[r] = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
-        b_ptrs[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
+    const int64_t o_begin = sb * num_out / supers, o_end = (sb + 1) * num_out / supers;
+    for (int64_t lo = o_begin; lo < o_end; lo += block) {
+      const int64_t hi = std::min(o_end, lo + block);
+      for (int64_t k = 0; k < k3; ++k) {
+        const int32_t* seg_begin = pr.dst + pr.start[k];
+        const int32_t* seg_end = pr.dst + pr.start[k + 1];
+        const int64_t first =
+            std::lower_bound(seg_begin, seg_end, static_cast<int32_t>(lo)) - pr.dst;
+        const int64_t last =
+            std::lower_bound(pr.dst + first, seg_end, static_cast<int32_t>(hi)) - pr.dst;
+        if (first == last) continue;
+        T* c = mine + k * wsize;
+        for (int64_t i = 0; i < cin; ++i) c_rows[i] = c + i * cout;
+        for (int64_t p0 = first; p0 < last; p0 += sub) {
+          const int64_t n = std::min(sub, last - p0);
+          for (int64_t r = 0; r < n; ++r) {
+            a_ptrs[r] = feats + static_cast<int64_t>(pr.src[p0 + r]) * cin;
+            b_ptrs[r] = grad + static_cast<int64_t>(pr.dst[p0 + r]) * cout;
+          }
+          const int64_t next_end = std::min(last, p0 + n + sub);
+          for (int64_t q = p0 + n; q < next_end; ++q) {
+            const char* fa = reinterpret_cast<const char*>(
+                feats + static_cast<int64_t>(pr.src[q]) * cin);
+            for (int64_t off = 0; off < cin * static_cast<int64_t>(sizeof(T)); off += 64)
+              __builtin_prefetch(fa + off);
+          }
+          tile_fma_outer(cin, cout, n, a_ptrs.data(), b_ptrs.data(), c_rows.data());
+        }
       }
-      const int64_t next_end = std::min(task.end, p0 + n + kSub);
-      for (int64_t q = p0 + n; q < next_end; ++q) {
-        const char* a = reinterpret_cast<const char*>(feats + static_cast<int64_t>(pr.src[q]) * cin);
-        const char* b = reinterpret_cast<const char*>(grad + static_cast<int64_t>(pr.dst[q]) * cout);
-        for (int64_t o = 0; o < cin * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(a + o);
-        for (int64_t o = 0; o < cout * static_cast<int64_t>(sizeof(T)); o += 64) __builtin_prefetch(b + o);
-      }
-      tile_fma_outer(cin, cout, n, a_ptrs.data(), b_ptrs.data(), c_rows.data());
     }
   });
-  if (partials == 0) return;
-  at::parallel_for(0, k3, 1, [&](int64_t kb, int64_t ke) {
-    for (int64_t k = kb; k < ke; ++k) {
-      T* dstk = gw + k * wsize;
-      for (const Task& task : tasks) {
-        if (task.k != k || task.partial < 0) continue;
-        const T* src = part + task.partial * wsize;
-        for (int64_t e = 0; e < wsize; ++e) dstk[e] += src[e];
-      }
+  if (supers == 1) return;
+  const int64_t total = k3 * wsize;
+  detail::parallel_items((total + 4095) / 4096, [&](int64_t ch) {
+    const int64_t e0 = ch * 4096, e1 = std::min(total, e0 + 4096);
+    for (int64_t e = e0; e < e1; ++e) {
+      T acc = part[e];
+      for (int64_t sb = 1; sb < supers; ++sb) acc += part[sb * total + e];
+      gw[e] = acc;
     }
   });
 }
@@ -349,7 +356,7 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
     const Pairs pr = make_pairs(in_index, out_index, offset_counts, n, num_out, true);
     if (pr.start[k3] > 0 && cin > 0 && cout > 0) {
       AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_grad_weight", [&] {
-        weight_grad(f.data_ptr<scalar_t>(), cin, g.data_ptr<scalar_t>(), cout, pr,
+        weight_grad(f.data_ptr<scalar_t>(), cin, g.data_ptr<scalar_t>(), cout, num_out, pr,
                     grad_weight.data_ptr<scalar_t>());
       });
     }
