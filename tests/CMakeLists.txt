@@ -23,5 +23,6 @@ endfunction()
 
 add_subdirectory(limoe)
 add_subdirectory(ops)
+add_subdirectory(backbones)
 add_subdirectory(tools)
 add_subdirectory(python)

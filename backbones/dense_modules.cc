@@ -1,0 +1,65 @@
+// Dense building blocks shared by FRNet and the small image encoder.
+#include "backbones/dense_modules.h"
+
+#include <torch/torch.h>
+
+namespace limoe::backbones {
+
+at::Tensor activate(const at::Tensor& x, Act act) {
+  switch (act) {
+    case Act::kReLU: return torch::relu(x);
+    case Act::kHSwish: return torch::hardswish(x);
+    case Act::kSigmoid: return torch::sigmoid(x);
+    case Act::kNone: break;
+  }
+  return x;
+}
+
+ConvBn2dImpl::ConvBn2dImpl(int64_t in, int64_t out, int64_t k, int64_t stride, Act a, double eps,
+                           double momentum, int64_t dilation)
+    : act(a) {
+  conv = register_module("conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, out, k)
+                                                       .stride(stride)
+                                                       .padding(dilation * (k / 2))
+                                                       .dilation(dilation)
+                                                       .bias(false)));
+  bn = register_module("bn", torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(out).eps(eps).momentum(momentum)));
+}
+
+at::Tensor ConvBn2dImpl::forward(const at::Tensor& x, ForwardStats* stats) {
+  at::Tensor y = conv(x);
+  if (stats) {
+    const auto& o = conv->options;
+    stats->multiply_adds += y.numel() * o.in_channels() * o.kernel_size()->at(0) * o.kernel_size()->at(1);
+  }
+  return activate(bn(y), act);
+}
+
+BasicBlock2dImpl::BasicBlock2dImpl(int64_t in, int64_t out, int64_t stride, double eps, double m) {
+  conv1 = register_module("conv1", ConvBn2d(in, out, 3, stride, Act::kHSwish, eps, m));
+  conv2 = register_module("conv2", ConvBn2d(out, out, 3, 1, Act::kNone, eps, m));
+  if (stride != 1 || in != out)
+    downsample = register_module("downsample", ConvBn2d(in, out, 1, stride, Act::kNone, eps, m));
+}
+
+at::Tensor BasicBlock2dImpl::forward(const at::Tensor& x, ForwardStats* stats) {
+  at::Tensor y = conv2->forward(conv1->forward(x, stats), stats);
+  at::Tensor identity = downsample ? downsample->forward(x, stats) : x;
+  return torch::hardswish(y + identity);
+}
+
+PointLayerImpl::PointLayerImpl(int64_t in, int64_t out, bool bias, bool norm, bool r, double eps,
+                               double m)
+    : relu(r) {
+  linear = register_module("linear", torch::nn::Linear(torch::nn::LinearOptions(in, out).bias(bias)));
+  if (norm) bn = register_module("bn", torch::nn::BatchNorm1d(torch::nn::BatchNorm1dOptions(out).eps(eps).momentum(m)));
+}
+
+at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) {
+  at::Tensor y = linear(x);
+  if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
+  if (bn) y = bn(y);
+  return relu ? torch::relu(y) : y;
+}
+
+}  // namespace limoe::backbones

@@ -1,0 +1,95 @@
+// Voxel view: coordinates in voxel units, then ops::voxelize for the unique voxels.
+#include "backbones/voxel_view.h"
+
+#include <ATen/ATen.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+#include "limoe/config/config.h"
+#include "ops/scatter_reduce.h"
+#include "ops/voxelize.h"
+
+namespace limoe::backbones {
+
+VoxelViewOptions VoxelViewOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
+  config::ConfigObject c(j, json_path, "backbone config");
+  VoxelViewOptions o;
+  o.type = c.get<std::string>("type", o.type);
+  auto size = c.get<std::vector<double>>("size", {o.size[0], o.size[1], o.size[2]});
+  if (size.size() != 3) c.fail("size", "expected 3 numbers, got " + std::to_string(size.size()));
+  o.size = {size[0], size[1], size[2]};
+  o.feature = c.get<std::string>("feature", o.feature);
+  c.finish();
+  o.validate(json_path);
+  return o;
+}
+
+void VoxelViewOptions::validate(const std::string& json_path) const {
+  if (type != "cubic" && type != "cylindrical")
+    throw std::runtime_error("backbone config: " + json_path + ".type: expected \"cubic\" or " +
+                             "\"cylindrical\", got \"" + type + "\"");
+  if (feature != "mean" && feature != "first")
+    throw std::runtime_error("backbone config: " + json_path + ".feature: expected \"mean\" or " +
+                             "\"first\", got \"" + feature + "\"");
+  for (double s : size)
+    if (!(s > 0) || !std::isfinite(s))
+      throw std::runtime_error("backbone config: " + json_path + ".size: every size must be > 0");
+}
+
+VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_index,
+                             int64_t batch_size, int64_t in_channels,
+                             const VoxelViewOptions& options) {
+  TORCH_CHECK(points.dim() == 2 && points.size(1) >= 3 && points.scalar_type() == at::kFloat,
+              "voxel view: points must be [P, >=3] float32, got ", points.sizes(), " ",
+              points.scalar_type());
+  TORCH_CHECK(in_channels >= 1 && in_channels <= points.size(1), "voxel view: in_channels ",
+              in_channels, " but points have ", points.size(1), " columns");
+  at::Tensor xyz = points.slice(1, 0, 3);
+  at::Tensor metric;  // [P, 3] in the units `size` divides
+  if (options.type == "cubic") {
+    metric = xyz;
+  } else {
+    at::Tensor x = xyz.select(1, 0), y = xyz.select(1, 1), z = xyz.select(1, 2);
+    at::Tensor rho = at::sqrt(x * x + y * y);
+    at::Tensor phi = at::atan2(y, x) * (180.0 / M_PI);
+    metric = at::stack({rho, phi, z}, 1);
+  }
+  metric = metric.contiguous();
+  auto [raw_coords, inverse] = ops::voxelize(metric, batch_index, options.size);
+  // Per-scan minimum, so coordinates are >= 0 (the sparse ops pack non-negative keys) while the
+  // grid stays aligned to the metric origin.
+  at::Tensor c64 = raw_coords.to(at::kLong);
+  at::Tensor vb = c64.select(1, 0);
+  at::Tensor mins = at::zeros({batch_size, 3}, c64.options());
+  // Voxels are sorted by batch: each scan is one contiguous run of rows.
+  at::Tensor counts = at::bincount(vb, {}, batch_size).cpu();
+  int64_t start = 0;
+  for (int64_t b = 0; b < batch_size; ++b) {
+    const int64_t n = counts[b].item<int64_t>();
+    if (n > 0) mins[b].copy_(std::get<0>(c64.slice(0, start, start + n).slice(1, 1, 4).min(0)));
+    start += n;
+  }
+  at::Tensor shift = mins.index_select(0, vb);
+  VoxelView v;
+  v.coords = at::cat({vb.unsqueeze(1), c64.slice(1, 1, 4) - shift}, 1).to(at::kInt).contiguous();
+  v.inverse = inverse;
+  at::Tensor size = at::tensor({options.size[0], options.size[1], options.size[2]}).to(at::kFloat);
+  v.positions = (metric / size - mins.index_select(0, batch_index).to(at::kFloat)).contiguous();
+  const int64_t m = raw_coords.size(0);
+  at::Tensor feats = points.slice(1, 0, in_channels).contiguous();
+  if (options.feature == "mean") {
+    v.feats = ops::scatter_reduce(feats, inverse, m, "mean");
+  } else {
+    // First point of each voxel: a stable sort by voxel keeps the points' order inside a voxel.
+    at::Tensor order = std::get<1>(inverse.sort(/*stable=*/true, 0, false));
+    at::Tensor sorted = inverse.index_select(0, order);
+    at::Tensor head = at::ones_like(sorted, at::kBool);
+    if (sorted.size(0) > 1) head.slice(0, 1).copy_(sorted.slice(0, 1) != sorted.slice(0, 0, -1));
+    at::Tensor first = order.masked_select(head);
+    v.feats = feats.index_select(0, first);
+  }
+  return v;
+}
+
+}  // namespace limoe::backbones
