@@ -8,6 +8,7 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -69,6 +70,31 @@ Timing time_it(int reps, const std::function<void()>& fn) {
   }
   std::sort(t.begin(), t.end());
   return {t[t.size() / 2], t.front()};
+}
+
+// Best of `reps` runs in CPU time of the calling thread: only meaningful single-threaded (ATen
+// at 1 thread, OpenBLAS at 1 thread), but then robust to a loaded machine, because time spent
+// descheduled does not count.
+double cpu_best_ms(int reps, const std::function<void()>& fn) {
+  auto now = [] {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+  };
+  fn();
+  double best = 1e300;
+  for (int r = 0; r < reps; ++r) {
+    const double t0 = now();
+    fn();
+    best = std::min(best, now() - t0);
+  }
+  return best;
+}
+
+// OpenBLAS's own thread count (it ignores at::set_num_threads); no-op for other BLAS.
+void set_blas_threads(int n) {
+  using Fn = void (*)(int);
+  if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
 }
 
 template <typename Fn>
@@ -147,13 +173,15 @@ void bench_maps(const std::string& name, const at::Tensor& coords, const Options
     PlainMap plain;
     const Timing tb = time_it(std::max(2, opt.reps / 2), [&] { plain = unordered_map_build(coords, K, s); });
     const bool same = same_map(ours, plain);
+    const double c1 = with_threads(1, [&] { return cpu_best_ms(opt.reps, build); });
+    const double cb = cpu_best_ms(std::max(2, opt.reps / 2), [&] { plain = unordered_map_build(coords, K, s); });
     std::printf(
         "map  %-24s K=%ld s=%ld  voxels %7ld  pairs %8ld | ours 1T %7.2f ms  2T %7.2f ms | "
         "unordered_map %7.2f ms | speed-up vs baseline 1T %5.1fx  2T %5.1fx | 1->2T %4.2fx | "
-        "same map: %s\n",
+        "cpu-time 1T ours %6.2f ms, baseline %7.2f ms, %5.1fx | same map: %s\n",
         name.c_str(), K, s, coords.size(0), ours.in_index.numel(), t1.median_ms, t2.median_ms,
         tb.median_ms, tb.median_ms / t1.median_ms, tb.median_ms / t2.median_ms,
-        t1.median_ms / t2.median_ms, same ? "yes" : "NO");
+        t1.median_ms / t2.median_ms, c1, cb, cb / c1, same ? "yes" : "NO");
     if (!same) throw std::runtime_error("our kernel map differs from the unordered_map baseline");
   }
 }
@@ -189,6 +217,23 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
       at::mm_out(gb, a.t(), gy);
     });
     auto gf = [](double fl, const Timing& t) { return fl / (t.median_ms * 1e6); };
+    // Fully single-threaded, in CPU time: ours at 1 ATen thread vs OpenBLAS at 1 thread.
+    set_blas_threads(1);
+    const double cf = with_threads(1, [&] { return cpu_best_ms(opt.reps, fwd); });
+    const double cfb = with_threads(1, [&] { return cpu_best_ms(opt.reps, fwd_bwd); });
+    const double cmm = cpu_best_ms(opt.reps, [&] { at::mm_out(y, a, b); });
+    const double cmm3 = cpu_best_ms(opt.reps, [&] {
+      at::mm_out(y, a, b);
+      at::mm_out(ga, gy, b.t());
+      at::mm_out(gb, a.t(), gy);
+    });
+    set_blas_threads(2);
+    at::set_num_threads(2);
+    std::printf(
+        "conv %-24s K=3 C=%3ld cpu-time 1T: fwd %6.1f GFLOP/s vs dense %6.1f (ratio %4.2f) | "
+        "fwd+bwd %6.1f vs dense %6.1f (ratio %4.2f)\n",
+        name.c_str(), c, flops / (cf * 1e6), flops / (cmm * 1e6), cmm / cf,
+        3 * flops / (cfb * 1e6), 3 * flops / (cmm3 * 1e6), cmm3 / cfb);
     std::printf(
         "conv %-24s K=3 C=%3ld pairs %8ld | fwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense mm "
         "%6.1f GFLOP/s | ratio %4.2f | fwd+bwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense %6.1f "

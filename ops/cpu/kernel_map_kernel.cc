@@ -34,11 +34,9 @@ inline bool fits3(int64_t x, int64_t y, int64_t z) {
   return hash::coord_fits(x) && hash::coord_fits(y) && hash::coord_fits(z);
 }
 
-// unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z).
-at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
-  hash::CoordHashTable dedup(
-      m, detail::scratch_bytes(detail::ScratchSlot::kHashOutput, hash::CoordHashTable::storage_bytes(m)), false);
-  detail::clear_parallel(dedup);
+// unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z). The table `dedup`
+// (sized for m keys) is left holding every output key -> its row.
+at::Tensor downsample(const int32_t* c, int64_t m, int64_t s, hash::CoordHashTable& dedup) {
   at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
     constexpr int64_t kGroup = 16;
     uint64_t keys[kGroup];
@@ -61,10 +59,74 @@ at::Tensor downsample(const int32_t* c, int64_t m, int64_t s) {
   at::Tensor out = at::empty({mo, 4}, at::kInt);
   int32_t* o = out.data_ptr<int32_t>();
   at::parallel_for(0, mo, 4096, [&](int64_t begin, int64_t end) {
-    for (int64_t r = begin; r < end; ++r)
+    for (int64_t r = begin; r < end; ++r) {
       for (int f = 0; f < 4; ++f) o[4 * r + f] = static_cast<int32_t>(hash::unpack(keys[r], f));
+      dedup.assign(keys[r], static_cast<int32_t>(r));
+    }
   });
   return out;
+}
+
+// Strided maps whose windows do not overlap (kernel <= stride, no centring: even kernel or 1,
+// dilation 1): each input has at most one pair, with its parent floor(c / s) at offset
+// c - s * parent. For ascending inputs, inputs of one offset have ascending parents, so grouping
+// the inputs by offset (stably) gives each offset's pairs sorted by output, with one lookup per
+// input and no table of the inputs at all.
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> parent_map(const int32_t* c,
+                                                                      int64_t m, int64_t K,
+                                                                      int64_t s) {
+  hash::CoordHashTable dedup(
+      m,
+      detail::scratch_bytes(detail::ScratchSlot::kHashOutput, hash::CoordHashTable::storage_bytes(m)),
+      false);
+  detail::clear_parallel(dedup);
+  at::Tensor oc = downsample(c, m, s, dedup);
+  const int64_t k3 = K * K * K;
+  int32_t* parent = detail::scratch<int32_t>(detail::ScratchSlot::kNeighbours, 2 * m);
+  int32_t* offset = parent + m;  // -1: the input falls outside its parent's window
+  const int64_t chunks = (m + kChunk - 1) / kChunk;
+  std::vector<int64_t> pos(chunks * k3, 0);
+  detail::parallel_items(chunks, [&](int64_t ch) {
+    const int64_t lo = ch * kChunk, hi = std::min(m, lo + kChunk);
+    int64_t* cnt = pos.data() + ch * k3;
+    for (int64_t r = lo; r < hi; ++r) {
+      const int32_t* q = c + 4 * r;
+      const int64_t px = floor_div(q[1], s), py = floor_div(q[2], s), pz = floor_div(q[3], s);
+      const int64_t dx = q[1] - s * px, dy = q[2] - s * py, dz = q[3] - s * pz;
+      if (dx >= K || dy >= K || dz >= K) {
+        offset[r] = -1;
+        continue;
+      }
+      parent[r] = dedup.find(hash::pack(q[0], px, py, pz));
+      offset[r] = static_cast<int32_t>((dx * K + dy) * K + dz);
+      ++cnt[offset[r]];
+    }
+  });
+  at::Tensor counts = at::zeros({k3}, at::kLong);
+  int64_t* cnt_out = counts.data_ptr<int64_t>();
+  int64_t total = 0;
+  for (int64_t k = 0; k < k3; ++k)
+    for (int64_t ch = 0; ch < chunks; ++ch) {
+      const int64_t n = pos[ch * k3 + k];
+      pos[ch * k3 + k] = total;
+      total += n;
+      cnt_out[k] += n;
+    }
+  at::Tensor in_index = at::empty({total}, at::kInt);
+  at::Tensor out_index = at::empty({total}, at::kInt);
+  int32_t* ii = in_index.data_ptr<int32_t>();
+  int32_t* oi = out_index.data_ptr<int32_t>();
+  detail::parallel_items(chunks, [&](int64_t ch) {
+    const int64_t lo = ch * kChunk, hi = std::min(m, lo + kChunk);
+    int64_t* at_k = pos.data() + ch * k3;
+    for (int64_t r = lo; r < hi; ++r) {
+      if (offset[r] < 0) continue;
+      const int64_t p = at_k[offset[r]]++;
+      ii[p] = static_cast<int32_t>(r);
+      oi[p] = parent[r];
+    }
+  });
+  return {oc, in_index, out_index, counts};
 }
 
 struct Geometry {
@@ -184,7 +246,14 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
     detail::check_coords(*out_coords, kOp, "out_coords");
     oc = *out_coords;
   } else if (stride > 1 && !transposed) {
-    oc = downsample(c, m, stride);
+    if (ascending && dilation == 1 && kernel <= stride && (kernel % 2 == 0 || kernel == 1))
+      return parent_map(c, m, kernel, stride);
+    hash::CoordHashTable dedup(
+        m,
+        detail::scratch_bytes(detail::ScratchSlot::kHashOutput, hash::CoordHashTable::storage_bytes(m)),
+        false);
+    detail::clear_parallel(dedup);
+    oc = downsample(c, m, stride, dedup);
   } else {
     oc = coords;
   }

@@ -134,6 +134,8 @@ TEST_CASE("kernel map with given out_coords and empty inputs", "[ops][kernel_map
     KernelMap u = limoe::ops::build_kernel_map(shuffled, K, 1, 1, false, c10::nullopt);
     CHECK((map_pairs(u) == brute_force(shuffled, shuffled, K, 1, 1, false)));
   }
+  KernelMap u2 = limoe::ops::build_kernel_map(shuffled, 2, 2, 1, false, c10::nullopt);
+  CHECK((map_pairs(u2) == brute_force(shuffled, reference_downsample(shuffled, 2), 2, 2, 1, false)));
   at::Tensor none = at::empty({0, 4}, at::kInt);
   KernelMap e = limoe::ops::build_kernel_map(none, 3, 2, 1, false, c10::nullopt);
   CHECK(e.out_coords.size(0) == 0);
