@@ -108,8 +108,8 @@ int main(int argc, char** argv) {
   const double gflops = mm_gflops();
   std::printf("threads %d, reps %d, dense torch::mm (8192x256 @ 256x256, mm_out): %.1f GFLOP/s\n",
               threads, reps, gflops);
-  std::printf("| scan | points | net | params | voxels | GMAC | floor ms | median ms | ratio | kernel maps ms | peak MiB |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| scan | points | net | params | voxels | GMAC | floor ms | median ms | ratio | kernel maps ms | peak RSS MiB (+ over start) | mm GFLOP/s |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& scan : scans) {
     for (const auto& name : bb::registered_backbones()) {
       if (!only.empty() && name != only) continue;
@@ -123,6 +123,9 @@ int main(int argc, char** argv) {
       in.batch_index = torch::zeros({scan.points.size(0)}, torch::kLong);
       in.batch_size = 1;
       net->forward(in);  // warm-up (allocator, oneDNN primitives)
+      // The mm rate is measured again beside each net: on a shared machine the rate of the moment
+      // is the honest floor.
+      const double rate = mm_gflops();
       const double rss_before = status_mib("VmRSS");
       clear_peak();
       std::vector<double> times;
@@ -137,15 +140,15 @@ int main(int argc, char** argv) {
         stats = s;
         voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
       }
-      const double peak = status_mib("VmHWM") - rss_before;
+      const double peak = status_mib("VmHWM");  // process peak RSS during the timed runs
       std::sort(times.begin(), times.end());
       const double median = times[times.size() / 2];
-      const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (gflops * 1e9);
-      std::printf("| %s | %lld | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f |\n",
+      const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (rate * 1e9);
+      std::printf("| %s | %lld | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f (+%.0f) | %.0f |\n",
                   scan.name.c_str(), static_cast<long long>(scan.points.size(0)), name.c_str(),
                   static_cast<long long>(bb::count_parameters(*net)), static_cast<long long>(voxels),
                   stats.multiply_adds / 1e9, floor_s * 1e3, median * 1e3, median / floor_s,
-                  stats.kernel_map_seconds * 1e3, peak);
+                  stats.kernel_map_seconds * 1e3, peak, peak - rss_before, rate);
       std::fflush(stdout);
     }
   }
