@@ -79,7 +79,9 @@ target_include_directories(limoe_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(limoe_core PUBLIC limoe_ops torch ${OpenCV_LIBS} nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads)
-target_compile_definitions(limoe_core PUBLIC LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  PRIVATE LIMOE_VERSION_STRING="${PROJECT_VERSION}")
+# Path and version macros only on the files that read them: a definition on every TU would make
+# each clone folder miss the compiler cache everywhere.
+set_source_files_properties(data/label_map.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_source_files_properties(io/runtime.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_VERSION_STRING="${PROJECT_VERSION}")
 target_link_libraries(limoe_core PRIVATE ${CMAKE_DL_LIBS})
 limoe_warnings(limoe_core)

@@ -6,7 +6,7 @@ include(Catch)
 add_library(limoe_test_support STATIC support/test_main.cc support/fixtures.cc)
 target_include_directories(limoe_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(limoe_test_support PUBLIC Catch2::Catch2 torch)
-target_compile_definitions(limoe_test_support PUBLIC
+target_compile_definitions(limoe_test_support PRIVATE
   LIMOE_FIXTURES_DIR="${LIMOE_FIXTURES_DIR}"
   LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   LIMOE_BINARY_DIR="${PROJECT_BINARY_DIR}")

@@ -2,6 +2,7 @@
 add_executable(limoe_train
   limoe_train.cpp
   command_bench.cc
+  command_corrupt.cc
   command_data.cc
   command_demo.cc
   command_info.cc

@@ -21,5 +21,6 @@ void register_info_commands(CLI::App& app, GlobalOptions& global);   // info
 void register_data_commands(CLI::App& app, GlobalOptions& global);   // generate, inspect
 void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench data
 void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo
+void register_corrupt_commands(CLI::App& app, GlobalOptions& global); // corrupt
 
 }  // namespace limoe::tools

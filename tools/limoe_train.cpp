@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   limoe::tools::register_data_commands(app, global);
   limoe::tools::register_demo_command(app, global);
   limoe::tools::register_bench_commands(app, global);
+  limoe::tools::register_corrupt_commands(app, global);
 
   try {
     app.parse(argc, argv);

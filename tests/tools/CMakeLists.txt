@@ -12,7 +12,7 @@ endfunction()
 limoe_tool_test(version ok "blas OpenBLAS" --version)
 limoe_tool_test(help ok "Subcommands" --help)
 limoe_tool_test(unknown_subcommand fail "no-such-command" no-such-command)
-foreach(sub generate inspect demo info)
+foreach(sub generate inspect demo info corrupt)
   limoe_tool_test(help_${sub} ok "--help" ${sub} --help)
 endforeach()
 limoe_tool_test(help_bench_data ok "--scans" bench data --help)
@@ -35,3 +35,10 @@ limoe_tool_test(inspect_missing fail "no/such/folder" inspect ${SCRATCH}/no/such
 limoe_tool_test(inspect_no_calib fail "calib.txt" inspect ${FX}/squeezesegv3/sample_data --label-dir velodyne)
 limoe_tool_test(generate_bad_preset fail "moon-like" generate --out ${SCRATCH}/bad --preset moon-like --scans 1)
 limoe_tool_test(generate_bad_layout fail "--layout" generate --out ${SCRATCH}/bad2 --layout zip --scans 1)
+
+# corrupt: the 24 settings listed; a real corrupted copy of the SemanticKITTI fixture (2 settings)
+limoe_tool_test(corrupt_list ok "cross_sensor" corrupt --list)
+limoe_tool_test(corrupt_fixture ok "beam_missing/light" corrupt --input ${FX}/squeezesegv3/sample_data --sequences 00
+  --label-dir velodyne --output ${SCRATCH}/corrupt --corruptions beam_missing crosstalk --severities light --max-scans 1)
+limoe_tool_test(corrupt_bad_name fail "no_such" corrupt --input ${FX}/squeezesegv3/sample_data --sequences 00
+  --label-dir velodyne --output ${SCRATCH}/corrupt2 --corruptions no_such)
