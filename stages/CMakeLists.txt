@@ -1,1 +1,32 @@
-# stages: nothing built yet (see the issue that owns this folder).
+# limoe_stages: the training engine (optimizer, schedule, checkpoints, trainer, data loading,
+# distributed) plus losses, the MoE layer and the stage trainers. Explicit source lists; each
+# block is owned by one piece of work, edit only your block.
+set(LIMOE_STAGES_SOURCES)
+
+# --- engine ---
+list(APPEND LIMOE_STAGES_SOURCES
+  rng.cc
+  optimizer.cc
+  one_cycle.cc
+  checkpoint.cc
+  init_from.cc
+  augment.cc
+  data_loader.cc
+  metrics_log.cc
+  distributed.cc
+  launcher.cc
+  trainer.cc
+  hooks.cc
+)
+
+# --- losses and moe ---
+list(APPEND LIMOE_STAGES_SOURCES
+)
+
+add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
+target_include_directories(limoe_stages PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(limoe_stages PUBLIC limoe_core torch)
+limoe_warnings(limoe_stages)
+limoe_use_torch_pch(limoe_stages)

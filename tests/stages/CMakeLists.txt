@@ -1,0 +1,36 @@
+# stages_tests: engine (optimizer, schedule, checkpoints, trainer, data, distributed), losses, MoE.
+# Edit only your block of the source list.
+set(LIMOE_STAGES_TEST_SOURCES)
+
+# --- engine ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  engine_fixtures.cc
+  test_optimizer.cc
+  test_one_cycle.cc
+  test_checkpoint.cc
+  test_augment.cc
+  test_data_loader.cc
+  test_trainer.cc
+  test_distributed.cc
+)
+
+# --- losses and moe ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+)
+
+limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
+target_link_libraries(stages_tests PRIVATE limoe_stages)
+limoe_use_torch_pch(stages_tests)
+# The shared PCH is compiled -fPIC (for libraries); executables get -fPIE, which GCC refuses to
+# mix with it. A later -fPIC wins and links fine into a PIE.
+target_compile_options(stages_tests PRIVATE -fPIC)
+
+# --- engine: the worker process the distributed test launches (2 ranks vs 1 rank) ---
+add_executable(dist_worker dist_worker.cc engine_fixtures.cc)
+target_link_libraries(dist_worker PRIVATE limoe_stages torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed)
+target_include_directories(dist_worker PRIVATE ${PROJECT_SOURCE_DIR})
+limoe_warnings(dist_worker)
+limoe_use_torch_pch(dist_worker)
+target_compile_options(dist_worker PRIVATE -fPIC)
+add_dependencies(stages_tests dist_worker)
+target_compile_definitions(stages_tests PRIVATE LIMOE_DIST_WORKER="$<TARGET_FILE:dist_worker>")

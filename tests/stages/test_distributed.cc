@@ -1,0 +1,116 @@
+// Data parallel: 2 processes with batch b reach the weights of 1 process with batch 2b, through
+// the launcher (TCPStore) and through a FileStore; a failing rank fails the launch.
+#include <catch2/catch.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "stages/checkpoint.h"
+#include "stages/distributed.h"
+#include "stages/launcher.h"
+#include "tests/support/fixtures.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+int run(const std::vector<std::string>& args) {
+  std::string cmd = LIMOE_DIST_WORKER;
+  for (const auto& a : args) cmd += " '" + a + "'";
+  cmd += " > /dev/null";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+}
+
+// Starts one dist_worker without waiting (fork + exec before any torch thread work in the child).
+pid_t spawn(const std::vector<std::string>& args) {
+  std::vector<std::string> all{LIMOE_DIST_WORKER};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+limoe::stages::StateDict final_weights(const fs::path& dir) {
+  return limoe::stages::load_checkpoint((dir / "checkpoints" / "last.ckpt").string()).model;
+}
+
+double max_abs_diff(const limoe::stages::StateDict& a, const limoe::stages::StateDict& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    REQUIRE(a[i].first == b[i].first);
+    m = std::max(m, (a[i].second - b[i].second).abs().max().item<double>());
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("Two processes with batch b reach the weights of one process with batch 2b",
+          "[stages][distributed][slow]") {
+  const auto dir = limoe::test::scratch_dir("ddp");
+  REQUIRE(run({"--out", (dir / "single").string(), "--batch", "8", "--steps", "6"}) == 0);
+  REQUIRE(run({"--out", (dir / "two_tcp").string(), "--batch", "4", "--steps", "6", "--nproc", "2"}) == 0);
+
+  // FileStore rendezvous, both ranks started by the test.
+  const std::string store = (dir / "store").string();
+  const auto out_fs = (dir / "two_file").string();
+  std::vector<pid_t> pids;
+  for (int r = 0; r < 2; ++r)
+    pids.push_back(spawn({"--out", out_fs, "--batch", "4", "--steps", "6", "--world-size", "2", "--rank",
+                          std::to_string(r), "--store-file", store}));
+  for (pid_t p : pids) {
+    int status = 0;
+    waitpid(p, &status, 0);
+    CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 0));
+  }
+
+  const auto single = final_weights(dir / "single");
+  const auto tcp = final_weights(dir / "two_tcp");
+  const auto file = final_weights(out_fs);
+  CHECK(max_abs_diff(single, tcp) < 1e-5);
+  CHECK(max_abs_diff(single, file) < 1e-5);
+  // The comparison has teeth: one process with batch b (half the data per step) ends elsewhere.
+  REQUIRE(run({"--out", (dir / "single_b").string(), "--batch", "4", "--steps", "6"}) == 0);
+  CHECK(max_abs_diff(single, final_weights(dir / "single_b")) > 1e-3);
+}
+
+TEST_CASE("The launcher strips --nproc, adds the rank arguments and reports a failing rank",
+          "[stages][distributed][errors]") {
+  std::vector<std::string> argv_s{"limoe_train", "pretrain", "--nproc", "2", "--config", "c.json", "--nproc=3"};
+  std::vector<char*> argv;
+  for (auto& a : argv_s) argv.push_back(a.data());
+  const auto args = limoe::stages::child_arguments(static_cast<int>(argv.size()), argv.data(), 2, 1, 29600);
+  CHECK(args == std::vector<std::string>{"limoe_train", "pretrain", "--config", "c.json", "--world-size", "2",
+                                         "--rank", "1", "--master-addr", "127.0.0.1", "--master-port", "29600"});
+  const auto dir = limoe::test::scratch_dir("ddp_fail");
+  CHECK(run({"--out", dir.string(), "--batch", "4", "--nproc", "2", "--fail-rank", "1"}) != 0);
+  CHECK_THROWS_WITH(limoe::stages::init_distributed(2, 5, "127.0.0.1", 1), Catch::Contains("rank 5 outside [0, 2)"));
+  // The environment a launched child sees.
+  setenv("LIMOE_WORLD_SIZE", "4", 1);
+  setenv("LIMOE_RANK", "3", 1);
+  setenv("LIMOE_MASTER_PORT", "29555", 1);
+  const auto env = limoe::stages::DistributedOptions::from_env();
+  CHECK(env.world_size == 4);
+  CHECK(env.rank == 3);
+  CHECK(env.master_port == 29555);
+  CHECK(env.master_addr == "127.0.0.1");
+  setenv("LIMOE_RANK", "x1", 1);
+  CHECK_THROWS_WITH(limoe::stages::DistributedOptions::from_env(), Catch::Contains("LIMOE_RANK=\"x1\" is not an integer"));
+  unsetenv("LIMOE_WORLD_SIZE");
+  unsetenv("LIMOE_RANK");
+  unsetenv("LIMOE_MASTER_PORT");
+  const int port = limoe::stages::find_free_port();
+  CHECK(port > 0);
+  CHECK(port < 65536);
+}
