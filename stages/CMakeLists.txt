@@ -21,6 +21,12 @@ list(APPEND LIMOE_STAGES_SOURCES
 
 # --- losses and moe ---
 list(APPEND LIMOE_STAGES_SOURCES
+  moe_layer.cc
+  losses/point_scores.cc
+  losses/cross_entropy.cc
+  losses/lovasz_softmax.cc
+  losses/boundary_loss.cc
+  losses/contrastive_loss.cc
 )
 
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})

@@ -16,6 +16,8 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 
 # --- losses and moe ---
 list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_losses.cc
+  test_moe_layer.cc
 )
 
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
