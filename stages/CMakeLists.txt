@@ -29,6 +29,17 @@ list(APPEND LIMOE_STAGES_SOURCES
   losses/contrastive_loss.cc
 )
 
+# --- stage 1 and probe ---
+list(APPEND LIMOE_STAGES_SOURCES
+  pretrain/dataset_config.cc
+  pretrain/heads.cc
+  pretrain/superpixel_pooling.cc
+  pretrain/superpixel_cache.cc
+  pretrain/pretrain_task.cc
+  pretrain_2d/pretrain_2d_task.cc
+  probe/segmentation_task.cc
+)
+
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
 target_include_directories(limoe_stages PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
@@ -36,3 +47,5 @@ target_include_directories(limoe_stages PUBLIC
 target_link_libraries(limoe_stages PUBLIC limoe_core torch)
 limoe_warnings(limoe_stages)
 limoe_use_torch_pch(limoe_stages)
+# --- stage 1 and probe: the stage trainers build nets through the backbone registry ---
+target_link_libraries(limoe_stages PUBLIC limoe_backbones)

@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   limoe::tools::register_demo_command(app, global);
   limoe::tools::register_bench_commands(app, global);
   limoe::tools::register_corrupt_commands(app, global);
+  limoe::tools::register_pretrain_commands(app, global);
+  limoe::tools::register_probe_commands(app, global);
 
   try {
     app.parse(argc, argv);

@@ -20,8 +20,10 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
   at::Tensor chw = camera.image.permute({2, 0, 1}).unsqueeze(0).to(at::kFloat);
   at::Tensor resized = at::upsample_bilinear2d(chw, {o.height, o.width}, false);
   at::Tensor rgb8 = resized.round().clamp(0, 255).to(at::kByte).squeeze(0).permute({1, 2, 0}).contiguous();
-  view.superpixels = slic_superpixels(rgb8, o.superpixels);
-  view.num_superpixels = view.superpixels.numel() ? view.superpixels.max().item<int64_t>() + 1 : 0;
+  if (o.compute_superpixels) {
+    view.superpixels = slic_superpixels(rgb8, o.superpixels);
+    view.num_superpixels = view.superpixels.numel() ? view.superpixels.max().item<int64_t>() + 1 : 0;
+  }
   at::Tensor mean = at::tensor({o.mean[0], o.mean[1], o.mean[2]}).view({3, 1, 1});
   at::Tensor stddev = at::tensor({o.stddev[0], o.stddev[1], o.stddev[2]}).view({3, 1, 1});
   view.image = ((resized.squeeze(0) / 255.0f) - mean) / stddev;
@@ -43,7 +45,7 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
 CameraView flip_horizontal(const CameraView& v) {
   CameraView f = v;
   f.image = v.image.flip({2});
-  f.superpixels = v.superpixels.flip({1});
+  if (v.superpixels.defined()) f.superpixels = v.superpixels.flip({1});
   if (v.class_mask.defined()) f.class_mask = v.class_mask.flip({1});
   const int64_t w = v.image.size(2);
   f.cols = (w - 1) - v.cols;

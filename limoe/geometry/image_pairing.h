@@ -16,6 +16,8 @@ struct PairingOptions {
   int64_t width = 448;
   double min_depth = 1.0;      // points closer to the camera than this are not paired
   SuperpixelOptions superpixels;
+  // false: leave CameraView::superpixels undefined (the caller has them cached, or needs none).
+  bool compute_superpixels = true;
   std::array<float, 3> mean{0.485f, 0.456f, 0.406f};  // ImageNet normalisation of the encoder
   std::array<float, 3> stddev{0.229f, 0.224f, 0.225f};
 };

@@ -20,6 +20,13 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_moe_layer.cc
 )
 
+# --- stage 1 and probe ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  pretrain_fixtures.cc
+  test_pretrain.cc
+  test_probe.cc
+)
+
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
 target_link_libraries(stages_tests PRIVATE limoe_stages)
 limoe_use_torch_pch(stages_tests)

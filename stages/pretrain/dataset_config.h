@@ -1,0 +1,48 @@
+// The "data.<part>" block every stage-1 / probe config shares: a limoe::data::DatasetSpec plus
+// the subset of its scans a run uses (a label fraction, a split file, a cap), opened once.
+// Not for: reading any format (limoe/data readers) or building batches (each task does that).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "limoe/config/config.h"
+#include "limoe/data/dataset.h"
+
+namespace limoe::stages {
+
+// {"root", "layout", "label_map", "sequences", "label_dir", "version", "cameras", "load_images",
+//  "load_labels"}: the DatasetSpec fields one to one; then the subset, applied in this order:
+//  "split_file": ids to keep (limoe/data/splits.h), "percent": every k-th scan (uniform_split,
+//  100 = all), "max_scans": the first n of what is left (0 = all).
+struct DataSourceConfig {
+  data::DatasetSpec spec;
+  std::string split_file;
+  double percent = 100.0;
+  int64_t max_scans = 0;
+
+  static DataSourceConfig read(config::ConfigObject obj);
+};
+
+// A dataset and the rows of it a run uses. get() is const and may be called from several loader
+// threads at once (the readers are).
+class DataSource {
+ public:
+  explicit DataSource(const DataSourceConfig& cfg);
+
+  int64_t size() const { return static_cast<int64_t>(rows_.size()); }
+  data::Scan get(int64_t i) const;
+  std::string id(int64_t i) const;
+  const data::LabelMap& label_map() const { return dataset_->label_map(); }
+  const data::Dataset& dataset() const { return *dataset_; }
+  const DataSourceConfig& config() const { return cfg_; }
+
+ private:
+  DataSourceConfig cfg_;
+  std::unique_ptr<data::Dataset> dataset_;
+  std::vector<size_t> rows_;
+};
+
+}  // namespace limoe::stages

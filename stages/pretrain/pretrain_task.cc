@@ -1,0 +1,248 @@
+// PretrainTask: config reading, item building on loader threads, the stage-1 forward and loss.
+#include "stages/pretrain/pretrain_task.h"
+
+#include <stdexcept>
+
+#include "backbones/registry.h"
+#include "stages/pretrain/superpixel_pooling.h"
+
+namespace limoe::stages {
+namespace {
+
+geometry::SuperpixelOptions read_superpixels(config::ConfigObject obj) {
+  geometry::SuperpixelOptions o;
+  o.num_segments = obj.get<int>("num_segments", o.num_segments);
+  o.ruler = obj.get<double>("ruler", o.ruler);
+  o.blur_sigma = obj.get<double>("blur_sigma", o.blur_sigma);
+  o.iterations = obj.get<int>("iterations", o.iterations);
+  o.min_element_percent = obj.get<int>("min_element_percent", o.min_element_percent);
+  if (o.num_segments < 1) obj.fail("num_segments", "must be >= 1");
+  if (!(o.ruler > 0)) obj.fail("ruler", "must be > 0");
+  if (o.blur_sigma < 0) obj.fail("blur_sigma", "must be >= 0");
+  if (o.iterations < 1) obj.fail("iterations", "must be >= 1");
+  if (o.min_element_percent < 0) obj.fail("min_element_percent", "must be >= 0");
+  obj.finish();
+  return o;
+}
+
+std::array<float, 3> read_triple(config::ConfigObject& obj, const std::string& key, std::array<float, 3> fallback) {
+  if (!obj.has(key)) return obj.get<std::array<float, 3>>(key, fallback);
+  const auto v = obj.require<std::vector<double>>(key);
+  if (v.size() != 3) obj.fail(key, "expected 3 numbers (R, G, B)");
+  return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])};
+}
+
+}  // namespace
+
+PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
+  PretrainConfig c;
+  root.get<std::string>("description", "");
+  {
+    auto model = root.object("model");
+    c.backbone = model.raw("backbone");
+    c.image_encoder = model.raw("image_encoder");
+    c.embed_dim = model.get<int64_t>("embed_dim", c.embed_dim);
+    if (c.embed_dim < 1) model.fail("embed_dim", "must be >= 1");
+    model.finish();
+  }
+  {
+    auto data = root.object("data");
+    c.train_data = DataSourceConfig::read(data.object("train"));
+    // Stage 1 validates nothing (UPSTREAM.md 1.3: no validation); a shared dataset base may
+    // still name a val set for the later stages.
+    if (data.has("val")) data.raw("val");
+    data.finish();
+  }
+  if (root.has("pretrain")) {
+    auto p = root.object("pretrain");
+    c.temperature = p.get<double>("temperature", c.temperature);
+    if (!(c.temperature > 0)) p.fail("temperature", "must be > 0");
+    const std::string form = p.get<std::string>("loss_form", "released");
+    try {
+      c.form = losses::parse_contrastive_form(form);
+    } catch (const std::exception& e) {
+      p.fail("loss_form", e.what());
+    }
+    c.pairing.min_depth = p.get<double>("min_depth", c.pairing.min_depth);
+    if (p.has("image")) {
+      auto im = p.object("image");
+      c.pairing.height = im.get<int64_t>("height", c.pairing.height);
+      c.pairing.width = im.get<int64_t>("width", c.pairing.width);
+      c.image_flip = im.get<double>("flip", c.image_flip);
+      c.pairing.mean = read_triple(im, "mean", c.pairing.mean);
+      c.pairing.stddev = read_triple(im, "std", c.pairing.stddev);
+      if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
+      if (!(c.image_flip >= 0 && c.image_flip <= 1)) im.fail("flip", "probability must be in [0, 1]");
+      im.finish();
+    }
+    if (p.has("superpixels")) c.pairing.superpixels = read_superpixels(p.object("superpixels"));
+    c.superpixel_cache = p.get<std::string>("superpixel_cache", c.superpixel_cache);
+    p.finish();
+  }
+  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  return c;
+}
+
+PretrainModelImpl::PretrainModelImpl(const nlohmann::json& backbone_cfg, const nlohmann::json& encoder_cfg,
+                                     int64_t embed_dim) {
+  backbone = register_module("backbone", backbones::build_backbone(backbone_cfg, "model.backbone"));
+  image_encoder = register_module("image_encoder", backbones::build_image_encoder(encoder_cfg, "model.image_encoder"));
+  // The teacher is frozen (UPSTREAM.md 1.2): no gradient, eval mode (set_train_mode keeps it).
+  for (auto& p : image_encoder->parameters()) p.set_requires_grad(false);
+  head_2d = register_module("head_2d", Head2d(image_encoder->feature_dim(), embed_dim));
+  head_3d = register_module("head_3d", Head3d(backbone->feature_dim(), embed_dim));
+}
+
+PretrainItem make_pretrain_item(const data::Scan& scan, const geometry::PairingOptions& pairing, double flip,
+                                const AugmentConfig& augment, SuperpixelCache& cache, Rng& rng) {
+  if (scan.cameras.empty())
+    throw std::runtime_error(scan.source + ": stage 1 needs camera images, the scan has no camera");
+  const AugmentParams params = sample_augment(augment, rng);
+  PretrainItem item;
+  geometry::PairingOptions with_slic = pairing, without_slic = pairing;
+  with_slic.compute_superpixels = true;
+  without_slic.compute_superpixels = false;
+  const std::string key = scan.id.empty() ? scan.source : scan.id;
+  for (const auto& cam : scan.cameras) {
+    geometry::CameraView view;
+    bool built = false;
+    at::Tensor sp = cache.get(key, cam.name, [&] {
+      view = geometry::make_camera_view(scan, cam, with_slic);
+      built = true;
+      return view.superpixels;
+    });
+    if (!built) view = geometry::make_camera_view(scan, cam, without_slic);
+    view.superpixels = sp;
+    view.num_superpixels = sp.numel() ? sp.max().item<int64_t>() + 1 : 0;
+    if (rng.bernoulli(flip)) view = geometry::flip_horizontal(view);
+    item.views.push_back(std::move(view));
+  }
+  item.scan = apply_augment(scan, params);
+  for (auto& cam : item.scan.cameras) {
+    cam.image = at::Tensor();  // the views hold what the loss needs; keep batches small
+    cam.class_mask = at::Tensor();
+  }
+  return item;
+}
+
+TrainBatch collate_pretrain(std::vector<PretrainItem> items) {
+  TrainBatch b;
+  std::vector<data::Scan> scans;
+  std::vector<int64_t> counts;
+  for (const auto& it : items)
+    for (const auto& v : it.views) counts.push_back(v.num_superpixels);
+  const GlobalSuperpixels g = global_superpixel_offsets(counts);
+  std::vector<at::Tensor> images, pixel_ids, pair_points, pair_ids;
+  int64_t point_offset = 0;
+  size_t view_index = 0;
+  for (auto& it : items) {
+    for (const auto& v : it.views) {
+      const int64_t off = g.offsets[view_index++];
+      images.push_back(v.image);
+      pixel_ids.push_back(v.superpixels + off);
+      pair_points.push_back(v.point_index + point_offset);
+      // Superpixel under each paired pixel (rows/cols at the network size, after any flip).
+      const int64_t w = v.superpixels.size(1);
+      pair_ids.push_back(v.superpixels.reshape({-1}).index_select(0, v.rows * w + v.cols) + off);
+    }
+    point_offset += it.scan.num_points();
+    scans.push_back(std::move(it.scan));
+  }
+  b.scans = data::collate(std::move(scans));
+  b.tensors["images"] = at::stack(images);
+  b.tensors["pixel_ids"] = at::stack(pixel_ids);
+  b.tensors["pair_points"] = pair_points.empty() ? at::empty({0}, at::kLong) : at::cat(pair_points);
+  b.tensors["pair_ids"] = pair_ids.empty() ? at::empty({0}, at::kLong) : at::cat(pair_ids);
+  b.tensors["num_superpixels"] = at::scalar_tensor(g.total(), at::kLong);
+  return b;
+}
+
+PretrainTask::PretrainTask(PretrainConfig cfg)
+    : cfg_(std::move(cfg)),
+      data_(std::make_shared<DataSource>(cfg_.train_data)),
+      cache_(std::make_unique<SuperpixelCache>(cfg_.superpixel_cache, cfg_.pairing.superpixels, cfg_.pairing.height,
+                                               cfg_.pairing.width)) {}
+
+std::shared_ptr<torch::nn::Module> PretrainTask::build_model() {
+  return std::make_shared<PretrainModelImpl>(cfg_.backbone, cfg_.image_encoder, cfg_.embed_dim);
+}
+
+TrainBatch PretrainTask::make_batch(const BatchPlan& plan) const {
+  std::vector<PretrainItem> items;
+  items.reserve(plan.items.size());
+  for (const auto& ref : plan.items) {
+    Rng rng = ref.rng();
+    data::Scan scan = data_->get(ref.index);
+    if (scan.id.empty()) scan.id = data_->id(ref.index);
+    items.push_back(make_pretrain_item(scan, cfg_.pairing, cfg_.image_flip, cfg_.augment, *cache_, rng));
+  }
+  TrainBatch b = collate_pretrain(std::move(items));
+  b.plan = plan;
+  return b;
+}
+
+PretrainForward pretrain_forward(PretrainModelImpl& m, const TrainBatch& batch, double temperature,
+                                 losses::ContrastiveForm form) {
+  const auto& t = batch.tensors;
+  for (const char* key : {"images", "pixel_ids", "pair_points", "pair_ids", "num_superpixels"})
+    if (!t.count(key)) throw std::runtime_error(std::string("pretrain: batch lacks \"") + key + "\"");
+  backbones::BackboneInput in = backbones::BackboneInput::from_batch(batch.scans);
+  const backbones::BackboneOutput out = m.backbone->forward(in);
+  const at::Tensor& pair_points = t.at("pair_points");
+  torch::Tensor feats, rows;
+  if (out.voxel_feats.defined() && out.point_to_voxel.defined()) {
+    // Voxel nets: one embedding per voxel; a pair reaches it through the point's voxel.
+    feats = m.head_3d->forward(out.voxel_feats);
+    rows = out.point_to_voxel.index_select(0, pair_points);
+  } else {
+    // Range/point nets (FRNet): one embedding per point.
+    feats = m.head_3d->forward(out.point_feats);
+    rows = pair_points;
+  }
+  const at::Tensor& images = t.at("images");
+  torch::Tensor img_feats;
+  {
+    torch::NoGradGuard no_grad;
+    img_feats = m.image_encoder->forward(images);
+  }
+  const torch::Tensor q_map = m.head_2d->forward(img_feats, images.size(2), images.size(3));
+  const int64_t total = t.at("num_superpixels").item<int64_t>();
+  const PooledSuperpixels pooled = pool_superpixels(feats, rows, t.at("pair_ids"), q_map, t.at("pixel_ids"), total);
+  PretrainForward f;
+  f.k = pooled.k;
+  f.q = pooled.q;
+  f.kept = pooled.kept.size(0);
+  f.pairs = pair_points.size(0);
+  f.loss = losses::contrastive_loss(pooled.k, pooled.q, temperature, form);
+  return f;
+}
+
+PretrainForward PretrainTask::forward(PretrainModelImpl& m, const TrainBatch& batch) const {
+  return pretrain_forward(m, batch, cfg_.temperature, cfg_.form);
+}
+
+LossDict PretrainTask::compute_loss(torch::nn::Module& model, const TrainBatch& batch) {
+  auto* m = dynamic_cast<PretrainModelImpl*>(&model);
+  if (!m) throw std::runtime_error("pretrain: the model is not a PretrainModel");
+  const PretrainForward f = forward(*m, batch);
+  LossDict d;
+  d["loss"] = f.loss;
+  d["kept_superpixels"] = torch::scalar_tensor(static_cast<double>(f.kept), torch::kDouble);
+  return d;
+}
+
+NamedParameters PretrainTask::trainable_parameters(torch::nn::Module& model) const {
+  NamedParameters out;
+  for (const auto& p : model.named_parameters(true)) {
+    if (p.key().rfind("image_encoder.", 0) == 0) continue;
+    if (p.value().requires_grad()) out.emplace_back(p.key(), p.value());
+  }
+  return out;
+}
+
+void PretrainTask::set_train_mode(torch::nn::Module& model) {
+  model.train();
+  if (auto* m = dynamic_cast<PretrainModelImpl*>(&model)) m->image_encoder->eval();
+}
+
+}  // namespace limoe::stages

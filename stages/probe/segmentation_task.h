@@ -1,0 +1,123 @@
+// Single-view semantic segmentation on top of a (stage-1 or random) backbone: linear probing
+// (`probe`: backbone frozen in eval mode, only a linear head trains) and plain fine-tuning
+// (`finetune`: everything trains, no MoE), with the evaluation that reports mIoU.
+// Not for: CML / SMS (several views, MoE) or the command line (tools/command_probe.cc).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include "backbones/backbone.h"
+#include "limoe/config/config.h"
+#include "limoe/metrics/confusion.h"
+#include "stages/augment.h"
+#include "stages/pretrain/dataset_config.h"
+#include "stages/trainer.h"
+
+namespace limoe::stages {
+
+enum class SegmentationMode { kLinearProbe, kFinetune };
+
+// The stage's keys (the engine reads "train", "optimizer", "scheduler", "init_from"):
+// "model": {"backbone": {...registry...}, "num_classes": 0 (0 = the dataset's label map)}
+// "data": {"train": {DataSourceConfig}, "val": {DataSourceConfig} (optional)}
+// "<probe|finetune>": {"loss": {"ce": 1.0, "lovasz": 2.0},
+//                      "cache_features": false (probe only: the frozen backbone's features of
+//                        each training scan are computed once, unaugmented, and reused),
+//                      "eval_every": 0 (epochs between evaluations on data.val; 0 = at the end)}
+// "augment": {AugmentConfig} (ignored with cache_features)
+struct SegmentationConfig {
+  SegmentationMode mode = SegmentationMode::kLinearProbe;
+  nlohmann::json backbone;
+  int64_t num_classes = 0;
+  DataSourceConfig train_data;
+  std::optional<DataSourceConfig> val_data;
+  double ce_weight = 1.0;
+  double lovasz_weight = 2.0;
+  bool cache_features = false;
+  int64_t eval_every = 0;
+  AugmentConfig augment;
+
+  // Reads "model", "data", the mode's section ("probe" or "finetune"), "augment", "description".
+  static SegmentationConfig read(config::ConfigObject& root, SegmentationMode mode);
+};
+
+std::string to_string(SegmentationMode mode);
+
+// backbone + head (Linear D -> C on per-point features): the prefixes "backbone." (what init_from
+// maps the stage-1 weights to) and "head.".
+class SegmentationModelImpl : public torch::nn::Module {
+ public:
+  SegmentationModelImpl(const nlohmann::json& backbone, int64_t num_classes);
+  // Per-point features [P, D] of a batch.
+  torch::Tensor point_features(const data::Batch& batch);
+  std::shared_ptr<backbones::Backbone> backbone;
+  torch::nn::Linear head{nullptr};
+};
+TORCH_MODULE(SegmentationModel);
+
+struct SegmentationEval {
+  metrics::ConfusionMatrix confusion{1};
+  int64_t scans = 0;
+  nlohmann::json to_json(const std::vector<std::string>& class_names) const;
+};
+
+class SegmentationTask : public Task {
+ public:
+  explicit SegmentationTask(SegmentationConfig cfg);
+
+  std::shared_ptr<torch::nn::Module> build_model() override;
+  int64_t dataset_size() const override { return train_->size(); }
+  TrainBatch make_batch(const BatchPlan& plan) const override;
+  LossDict compute_loss(torch::nn::Module& model, const TrainBatch& batch) override;
+  NamedParameters trainable_parameters(torch::nn::Module& model) const override;
+  void set_train_mode(torch::nn::Module& model) override;
+
+  // Point predictions of `model` (eval mode, no grad) on every scan of `source`, one at a time.
+  SegmentationEval evaluate(SegmentationModelImpl& model, const DataSource& source) const;
+
+  int64_t num_classes() const { return num_classes_; }
+  const SegmentationConfig& config() const { return cfg_; }
+  const DataSource& train_data() const { return *train_; }
+  const DataSource* val_data() const { return val_.get(); }
+  std::vector<std::string> class_names() const { return train_->label_map().class_names; }
+  size_t cached_scans() const;
+
+ private:
+  struct Cached {
+    torch::Tensor feats;   // [N, D]
+    torch::Tensor labels;  // [N]
+  };
+  bool frozen() const { return cfg_.mode == SegmentationMode::kLinearProbe; }
+  SegmentationConfig cfg_;
+  std::shared_ptr<DataSource> train_;
+  std::shared_ptr<DataSource> val_;
+  int64_t num_classes_ = 0;
+  mutable std::mutex cache_mutex_;
+  std::map<int64_t, Cached> cache_;
+};
+
+// The hook that evaluates on data.val every `eval_every` epochs and at the end (lead rank),
+// writing <work_dir>/eval.json (the last evaluation) and <work_dir>/eval.jsonl (all of them).
+class SegmentationEvalHook : public Hook {
+ public:
+  explicit SegmentationEvalHook(SegmentationTask& task) : task_(task) {}
+  void after_epoch(Trainer& t) override;
+  void after_train(Trainer& t) override;
+  const nlohmann::json& last() const { return last_; }
+
+ private:
+  void run(Trainer& t, const std::string& when);
+  SegmentationTask& task_;
+  nlohmann::json last_;
+  int64_t last_step_ = -1;
+};
+
+}  // namespace limoe::stages
