@@ -1,6 +1,5 @@
 // A tiny-width net of each kind overfits one synthetic-world scan (mIoU >= 0.9 within a fixed
 // step budget), evaluated in eval mode. LIMOE_TEST_VERBOSE=1 prints mIoU every 20 steps.
-// FRNet's case is not here yet: its budget was not verified (see the backbones issue notes).
 #include <catch2/catch.hpp>
 
 #include <nlohmann/json.hpp>
@@ -83,3 +82,4 @@ double overfit(const std::string& net_name, int64_t steps) {
 
 TEST_CASE("MinkUNet: a tiny net overfits one scan", "[backbones][minkunet][overfit]") { CHECK(overfit("minkunet34", 100) >= 0.9); }
 TEST_CASE("SPVCNN: a tiny net overfits one scan", "[backbones][spvcnn][overfit]") { CHECK(overfit("spvcnn34", 100) >= 0.9); }
+TEST_CASE("FRNet: a tiny net overfits one scan", "[backbones][frnet][overfit]") { CHECK(overfit("frnet", 100) >= 0.9); }
