@@ -34,6 +34,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   pretrain/dataset_config.cc
   pretrain/heads.cc
   pretrain/superpixel_pooling.cc
+  pretrain/fused_pool_2d.cc
   pretrain/superpixel_cache.cc
   pretrain/pretrain_task.cc
   pretrain_2d/pretrain_2d_task.cc

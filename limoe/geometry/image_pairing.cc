@@ -19,8 +19,8 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
   // Resize: bilinear for the image (align_corners false, as cv2/PIL resize), nearest for masks.
   at::Tensor chw = camera.image.permute({2, 0, 1}).unsqueeze(0).to(at::kFloat);
   at::Tensor resized = at::upsample_bilinear2d(chw, {o.height, o.width}, false);
-  at::Tensor rgb8 = resized.round().clamp(0, 255).to(at::kByte).squeeze(0).permute({1, 2, 0}).contiguous();
   if (o.compute_superpixels) {
+    at::Tensor rgb8 = resized.round().clamp(0, 255).to(at::kByte).squeeze(0).permute({1, 2, 0}).contiguous();
     view.superpixels = slic_superpixels(rgb8, o.superpixels);
     view.num_superpixels = view.superpixels.numel() ? view.superpixels.max().item<int64_t>() + 1 : 0;
   }

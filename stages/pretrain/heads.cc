@@ -1,6 +1,8 @@
 // Head2d and Head3d.
 #include "stages/pretrain/heads.h"
 
+#include "stages/pretrain/fused_pool_2d.h"
+
 namespace limoe::stages {
 
 torch::Tensor l2_normalize(const torch::Tensor& x, int64_t dim) {
@@ -21,6 +23,13 @@ torch::Tensor Head2dImpl::forward(const torch::Tensor& feats, int64_t height, in
                                                   .mode(torch::kBilinear)
                                                   .align_corners(true));
   return l2_normalize(x, 1);
+}
+
+torch::Tensor Head2dImpl::pool(const torch::Tensor& feats, const torch::Tensor& pixel_ids, int64_t total) {
+  TORCH_CHECK(feats.dim() == 4, "Head2d: feats must be [V, C, h, w], got ", feats.sizes());
+  // The 1x1 conv commutes with bilinear upsampling (both linear, the weights of each output
+  // pixel sum to 1), so it runs at the encoder's resolution.
+  return upsampled_normalized_segment_mean(proj->forward(feats), pixel_ids, total);
 }
 
 Head3dImpl::Head3dImpl(int64_t in_channels, int64_t dim) {

@@ -16,6 +16,10 @@ class Head2dImpl : public torch::nn::Module {
   Head2dImpl(int64_t in_channels, int64_t dim);
   // feats [V, in, h, w] float -> [V, dim, height, width], unit norm along dim 1.
   torch::Tensor forward(const torch::Tensor& feats, int64_t height, int64_t width);
+  // The same maps pooled per superpixel without building them (fused_pool_2d.h):
+  // pixel_ids [V, height, width] int64 global ids -> [total, dim], the mean of forward()'s
+  // unit vectors over each superpixel's pixels.
+  torch::Tensor pool(const torch::Tensor& feats, const torch::Tensor& pixel_ids, int64_t total);
   torch::nn::Conv2d proj{nullptr};
 };
 TORCH_MODULE(Head2d);

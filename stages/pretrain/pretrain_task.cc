@@ -205,9 +205,11 @@ PretrainForward pretrain_forward(PretrainModelImpl& m, const TrainBatch& batch, 
     torch::NoGradGuard no_grad;
     img_feats = m.image_encoder->forward(images);
   }
-  const torch::Tensor q_map = m.head_2d->forward(img_feats, images.size(2), images.size(3));
   const int64_t total = t.at("num_superpixels").item<int64_t>();
-  const PooledSuperpixels pooled = pool_superpixels(feats, rows, t.at("pair_ids"), q_map, t.at("pixel_ids"), total);
+  // q of every superpixel: the mean of the 2D head's unit vectors over all its pixels, fused
+  // (the full-resolution maps are never built).
+  const torch::Tensor q_all = m.head_2d->pool(img_feats, t.at("pixel_ids"), total);
+  const PooledSuperpixels pooled = pool_superpixels(feats, rows, t.at("pair_ids"), q_all);
   PretrainForward f;
   f.k = pooled.k;
   f.q = pooled.q;

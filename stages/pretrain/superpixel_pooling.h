@@ -27,13 +27,22 @@ struct PooledSuperpixels {
   at::Tensor counts;   // [S] int64: paired points (pairs) behind each kept row of k
 };
 
+// The core: k from the 3D rows of the pairs, q_all [total, D] given (the 2D means of every id),
+// both restricted to the ids that own at least one pair.
+PooledSuperpixels pool_superpixels(const at::Tensor& feats_3d, const at::Tensor& pair_rows, const at::Tensor& pair_ids,
+                                   const at::Tensor& q_all);
+
+// The mean of feats_2d [V, D, h, w] over every pixel of each id of pixel_ids [V, h, w]: [total, D].
+at::Tensor superpixel_means(const at::Tensor& feats_2d, const at::Tensor& pixel_ids, int64_t total);
+
 // feats_3d [R, D] float: one embedding per 3D row (voxels for voxel nets, points for FRNet).
 // pair_rows [M] int64 in [0, R): the 3D row of each (point, pixel) pair; a voxel hit by several
 //   paired points counts once per pair, as the released code.
 // pair_ids [M] int64 in [0, total): the global superpixel id of each pair's pixel.
 // feats_2d [V, D, h, w] float: per-pixel embeddings of the views.
 // pixel_ids [V, h, w] int64 in [0, total): global superpixel id of every pixel.
-// k and q are not re-normalised. Differentiable in feats_3d and feats_2d.
+// k and q are not re-normalised. Differentiable in feats_3d and feats_2d. (The trainer uses the
+// q_all overload with Head2d::pool, which gives the same q without full-resolution maps.)
 PooledSuperpixels pool_superpixels(const at::Tensor& feats_3d, const at::Tensor& pair_rows, const at::Tensor& pair_ids,
                                    const at::Tensor& feats_2d, const at::Tensor& pixel_ids, int64_t total);
 

@@ -5,7 +5,10 @@
 
 #include <ATen/ATen.h>
 
+#include <array>
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -172,6 +175,39 @@ TEST_CASE("pool_superpixels: hand-computed example (points and voxels), and the 
   CHECK_THROWS_WITH(limoe::stages::pool_superpixels(f3, at::tensor({7}, at::kLong), at::tensor({0}, at::kLong),
                                                     hand_feats_2d(), batch.tensors.at("pixel_ids"), 5),
                     Catch::Contains("pair_rows outside"));
+}
+
+TEST_CASE("fused 2D pooling equals Head2d's full-resolution maps + segment mean (values and gradients)",
+          "[stages][pretrain]") {
+  torch::manual_seed(4);
+  for (const auto& size : std::vector<std::array<int64_t, 4>>{{5, 7, 17, 23}, {4, 4, 4, 4}, {1, 3, 6, 9}}) {
+    const int64_t h = size[0], w = size[1], H = size[2], W = size[3], V = 3, C = 6, D = 5;
+    limoe::stages::Head2d head(C, D);
+    const at::Tensor x = at::randn({V, C, h, w});
+    // Disjoint ids per view: view v uses [10 v, 10 v + 7); id 10v+6 may stay empty.
+    at::Tensor ids = at::randint(0, 6, {V, H, W}, at::kLong) + at::arange(V, at::kLong).view({V, 1, 1}) * 10;
+    const int64_t total = 10 * V;
+    const at::Tensor ref = limoe::stages::superpixel_means(head->forward(x, H, W), ids, total);
+    const at::Tensor fused = head->pool(x, ids, total);
+    REQUIRE(fused.sizes() == ref.sizes());
+    CHECK((fused - ref).abs().max().item<double>() < 1e-5);
+    // Gradients through both paths for the same upstream gradient.
+    const at::Tensor g = at::randn({total, D});
+    head->zero_grad();
+    at::Tensor xa = x.clone().set_requires_grad(true);
+    (limoe::stages::superpixel_means(head->forward(xa, H, W), ids, total) * g).sum().backward();
+    const at::Tensor gx_ref = xa.grad().clone(), gw_ref = head->proj->weight.grad().clone();
+    head->zero_grad();
+    at::Tensor xb = x.clone().set_requires_grad(true);
+    (head->pool(xb, ids, total) * g).sum().backward();
+    CHECK((xb.grad() - gx_ref).abs().max().item<double>() < 1e-4 * (1 + gx_ref.abs().max().item<double>()));
+    CHECK((head->proj->weight.grad() - gw_ref).abs().max().item<double>() <
+          1e-4 * (1 + gw_ref.abs().max().item<double>()));
+    // Overlapping ids across views (run serially) give the same as the reference too.
+    at::Tensor shared = at::randint(0, 4, {V, H, W}, at::kLong);
+    CHECK((head->pool(x, shared, 4) - limoe::stages::superpixel_means(head->forward(x, H, W), shared, 4))
+              .abs().max().item<double>() < 1e-5);
+  }
 }
 
 TEST_CASE("SuperpixelCache: memory hits, PNG round trip, one SLIC per key", "[stages][pretrain]") {
@@ -376,4 +412,65 @@ TEST_CASE("stage 1 config: strict keys and clear errors", "[stages][pretrain][co
   limoe::config::ConfigObject root(j, "", "cfg.json");
   PretrainConfig c = PretrainConfig::read(root);
   CHECK_THROWS_WITH(PretrainTask(c), Catch::Contains("/nonexistent"));
+}
+
+// Not a check: where a stage-1 step spends its time (run by hand: stages_tests "[.s1bench]").
+// LIMOE_S1BENCH_DATA names a synthetic dataset folder, LIMOE_S1BENCH_NET a net (default minkunet34-tiny).
+TEST_CASE("stage 1 step breakdown", "[.s1bench]") {
+  const char* data_env = std::getenv("LIMOE_S1BENCH_DATA");
+  const char* net_env = std::getenv("LIMOE_S1BENCH_NET");
+  const fs::path data = data_env ? fs::path(data_env) : limoe::test::synthetic_dataset(4, 5);
+  const std::string net = net_env ? net_env : "minkunet34-tiny";
+  nlohmann::json backbone = limoe::test::tiny_backbone(net);
+  if (net.rfind("frnet", 0) == 0) backbone["num_classes"] = 0;
+  nlohmann::json j = {{"model", {{"backbone", backbone},
+                                 {"image_encoder", {{"type", "small_cnn"}, {"width", 0.5}, {"blocks", 2}, {"feature_dim", 64}}}}},
+                      {"data", {{"train", {{"root", data.string()}, {"label_map", "synthetic"}}}}}};
+  limoe::config::ConfigObject root(j, "", "bench");
+  PretrainTask task(PretrainConfig::read(root));
+  auto model = std::dynamic_pointer_cast<limoe::stages::PretrainModelImpl>(task.build_model());
+  task.set_train_mode(*model);
+  using clk = std::chrono::steady_clock;
+  auto ms = [](clk::time_point a, clk::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  for (int rep = 0; rep < 3; ++rep) {
+    limoe::stages::BatchPlan plan;
+    plan.items = {{0, 1}, {1, 2}};
+    const auto tr0 = clk::now();
+    limoe::data::Scan raw = task.data().get(0);
+    const auto tr1 = clk::now();
+    limoe::stages::Rng rr(1);
+    (void)limoe::stages::make_pretrain_item(raw, task.config().pairing, 0.5, task.config().augment,
+                                            task.superpixel_cache(), rr);
+    const auto tr2 = clk::now();
+    WARN("read one scan " << ms(tr0, tr1) << " ms, its item " << ms(tr1, tr2) << " ms");
+    const auto t0 = clk::now();
+    const auto batch = task.make_batch(plan);
+    const auto t1 = clk::now();
+    auto out = model->backbone->forward(limoe::backbones::BackboneInput::from_batch(batch.scans));
+    const auto t2 = clk::now();
+    at::Tensor feats = model->head_3d->forward(out.voxel_feats.defined() ? out.voxel_feats : out.point_feats);
+    at::Tensor img;
+    {
+      torch::NoGradGuard ng;
+      img = model->image_encoder->forward(batch.tensors.at("images"));
+    }
+    const auto t3 = clk::now();
+    at::Tensor q_all = model->head_2d->pool(img, batch.tensors.at("pixel_ids"),
+                                            batch.tensors.at("num_superpixels").item<int64_t>());
+    const auto t4 = clk::now();
+    at::Tensor rows = out.voxel_feats.defined() ? out.point_to_voxel.index_select(0, batch.tensors.at("pair_points"))
+                                                : batch.tensors.at("pair_points");
+    auto pooled = limoe::stages::pool_superpixels(feats, rows, batch.tensors.at("pair_ids"), q_all);
+    auto loss = limoe::stages::losses::contrastive_loss(pooled.k, pooled.q, 0.07);
+    const auto t5 = clk::now();
+    limoe::stages::losses::contrastive_loss(pooled.k.detach(), pooled.q, 0.07).backward({}, true);
+    const auto t5b = clk::now();
+    limoe::stages::losses::contrastive_loss(pooled.k, pooled.q.detach(), 0.07).backward();
+    const auto t6 = clk::now();
+    WARN("backward 2D side " << ms(t5, t5b) << " ms, 3D side " << ms(t5b, t6) << " ms");
+    WARN(net << " views " << batch.tensors.at("images").size(0) << " points " << batch.scans.num_points()
+             << " | batch " << ms(t0, t1) << " ms, backbone fwd " << ms(t1, t2) << ", encoder " << ms(t2, t3)
+             << ", head2d+2D pooling " << ms(t3, t4) << ", pool+loss " << ms(t4, t5) << ", backward " << ms(t5, t6));
+    model->zero_grad();
+  }
 }
