@@ -24,3 +24,13 @@ target_compile_definitions(limoe_bench_backbones PRIVATE LIMOE_FIXTURES_DIR="${L
   LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 limoe_warnings(limoe_bench_backbones)
 
+# --- cml, sms, analysis ---
+# limoe_bench_sms: SMS inference at paper size (FRNet + MinkUNet-34 + SPVCNN + MoE) on the real
+# nuScenes fixture scan: scans/s, ms per net, parameters and peak memory.
+add_executable(limoe_bench_sms bench_sms.cc)
+target_link_libraries(limoe_bench_sms PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed limoe_stages)
+target_compile_definitions(limoe_bench_sms PRIVATE LIMOE_FIXTURES_DIR="${LIMOE_FIXTURES_DIR}"
+  LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+limoe_warnings(limoe_bench_sms)
+limoe_use_torch_pch(limoe_bench_sms)
+target_compile_options(limoe_bench_sms PRIVATE -fPIC)

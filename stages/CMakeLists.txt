@@ -41,6 +41,16 @@ list(APPEND LIMOE_STAGES_SOURCES
   probe/segmentation_task.cc
 )
 
+# --- cml, sms, analysis ---
+list(APPEND LIMOE_STAGES_SOURCES
+  cml/expert_net.cc
+  cml/cml_task.cc
+  sms/projected_labels.cc
+  sms/sms_task.cc
+  analysis/expert_loading.cc
+  analysis/analyze.cc
+)
+
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
 target_include_directories(limoe_stages PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

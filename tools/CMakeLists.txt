@@ -8,6 +8,7 @@ add_executable(limoe_train
   command_info.cc
   command_pretrain.cc
   command_probe.cc
+  command_mixture.cc
 )
 # --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,
 # so its TORCH_LIBRARY registration runs (see TOOLCHAIN.md pitfall 4).

@@ -99,6 +99,7 @@ void run_generate(const GenerateArgs& a) {
   o.num_cameras = a.cameras;
   o.image_width = a.image_width;
   o.image_height = a.image_height;
+  if (a.azimuth_steps > 0) o.azimuth_steps = a.azimuth_steps;
   io::Progress progress("generate " + a.preset, a.scans);
   auto report = [&](int64_t done, int64_t) { progress.update(done); };
   if (a.layout == "kitti") {
@@ -176,6 +177,8 @@ void register_data_commands(CLI::App& app, GlobalOptions& global) {
       ->capture_default_str()->check(CLI::Range(0, 6));
   g->add_option("--image-width", gen->image_width, "Camera image width")->capture_default_str();
   g->add_option("--image-height", gen->image_height, "Camera image height")->capture_default_str();
+  g->add_option("--azimuth-steps", gen->azimuth_steps, "LiDAR firings per turn (0 = the preset's: 1084 / 2048)")
+      ->capture_default_str();
   g->add_option("--sequence", gen->sequence, "Sequence folder name (kitti layout)")->capture_default_str();
   g->callback([gen, &global] { global.action = [gen] { run_generate(*gen); }; });
 

@@ -16,6 +16,7 @@ struct GenerateArgs {
   uint64_t seed = 0;
   int cameras = 1;
   int image_width = 448, image_height = 224;
+  int azimuth_steps = 0;  // LiDAR firings per turn; 0 = the preset's
   std::string sequence = "00";
 };
 

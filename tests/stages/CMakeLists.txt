@@ -27,6 +27,14 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_probe.cc
 )
 
+# --- cml, sms, analysis ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_cml_fixtures.cc
+  test_cml.cc
+  test_sms.cc
+  test_analysis.cc
+)
+
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
 target_link_libraries(stages_tests PRIVATE limoe_stages)
 limoe_use_torch_pch(stages_tests)

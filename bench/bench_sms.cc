@@ -1,0 +1,160 @@
+// bench_sms: SMS inference at paper size (FRNet + MinkUNet-34 + SPVCNN with 16-class heads and the
+// MoE layer over their logits) on the real nuScenes fixture scan: scans/s, ms per net, parameter
+// count and peak memory, beside the paper's 85.8 M parameters and 8.3 FPS (GPU).
+// Not for: correctness (tests/stages/test_sms.cc) or training speed.
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "backbones/backbone.h"
+#include "limoe/config/config.h"
+#include "limoe/data/nuscenes_reader.h"
+#include "limoe/io/runtime.h"
+#include "stages/sms/sms_task.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+double status_mib(const std::string& field) {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024.0;
+  return 0;
+}
+
+void clear_peak() {
+  std::ofstream f("/proc/self/clear_refs");
+  f << "5";
+}
+
+// The paper-size nets of configs/_base_/models (nuScenes range view), as SMS parts.
+limoe::stages::SmsConfig paper_config(const std::vector<std::string>& use) {
+  limoe::stages::SmsConfig cfg;
+  const std::vector<std::pair<std::string, std::string>> files{
+      {"range", "frnet.json"}, {"voxel", "minkunet34.json"}, {"point", "spvcnn34.json"}};
+  for (const auto& [name, file] : files) {
+    if (std::find(use.begin(), use.end(), name) == use.end()) continue;
+    const auto j = limoe::config::load_config((fs::path(LIMOE_SOURCE_DIR) / "configs/_base_/models" / file).string());
+    limoe::stages::PartConfig p;
+    p.name = name;
+    p.backbone = j.at("model").at("backbone");
+    p.loss = name;
+    cfg.nets.push_back(p);
+  }
+  cfg.moe = limoe::stages::MoELayerOptions(1, static_cast<int64_t>(cfg.nets.size()));
+  return cfg;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int threads = 2, reps = 5;
+  int64_t classes = 16;
+  std::string use_list = "range,voxel,point";
+  fs::path fixtures = LIMOE_FIXTURES_DIR;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::runtime_error(a + ": missing value");
+      return argv[++i];
+    };
+    if (a == "--threads") threads = std::stoi(next());
+    else if (a == "--reps") reps = std::stoi(next());
+    else if (a == "--classes") classes = std::stoll(next());
+    else if (a == "--nets") use_list = next();
+    else if (a == "--fixtures") fixtures = next();
+    else {
+      std::cerr << "usage: bench_sms [--threads 2] [--reps 5] [--classes 16] [--nets range,voxel,point] [--fixtures DIR]\n";
+      return a == "--help" ? 0 : 2;
+    }
+  }
+  std::vector<std::string> use;
+  for (size_t s = 0; s <= use_list.size();) {
+    const size_t e = std::min(use_list.find(',', s), use_list.size());
+    if (e > s) use.push_back(use_list.substr(s, e - s));
+    s = e + 1;
+  }
+  limoe::io::configure_threads(threads);
+  torch::manual_seed(0);
+  fs::path scan_path;
+  for (const auto& e : fs::directory_iterator(fixtures / "mmdet3d/demo/data/nuscenes")) {
+    const std::string n = e.path().filename().string();
+    if (n.find("LIDAR_TOP") != std::string::npos && n.size() > 8 && n.substr(n.size() - 8) == ".pcd.bin") scan_path = e.path();
+  }
+  if (scan_path.empty()) {
+    std::cerr << "bench_sms: no *LIDAR_TOP*.pcd.bin under " << fixtures << "/mmdet3d/demo/data/nuscenes\n";
+    return 1;
+  }
+  const limoe::data::Scan scan = limoe::data::read_nuscenes_pcd_bin(scan_path.string());
+  const double rss_start = status_mib("VmRSS");
+  const limoe::stages::SmsConfig cfg = paper_config(use);
+  limoe::stages::SmsModelImpl model(cfg, classes, /*load_weights=*/false);
+  model.eval();
+  const double rss_model = status_mib("VmRSS");
+  int64_t params = limoe::backbones::count_parameters(model);
+  std::printf("SMS inference, paper size: nets");
+  for (size_t i = 0; i < cfg.nets.size(); ++i)
+    std::printf(" %s=%s (%.3f M)", cfg.nets[i].name.c_str(), model.nets[i]->type_name().c_str(),
+                limoe::backbones::count_parameters(*model.nets[i]) / 1e6);
+  std::printf(", MoE %lld; total %.3f M parameters (%lld), %lld classes\n",
+              static_cast<long long>(limoe::backbones::count_parameters(*model.moe)), params / 1e6,
+              static_cast<long long>(params), static_cast<long long>(classes));
+  std::printf("scan %s: %lld points; threads %d; %d timed runs after 1 warm-up\n", scan_path.filename().c_str(),
+              static_cast<long long>(scan.num_points()), threads, reps);
+
+  torch::NoGradGuard no_grad;
+  limoe::backbones::BackboneInput in;
+  in.points = scan.points;
+  in.batch_index = torch::zeros({scan.num_points()}, torch::kLong);
+  in.batch_size = 1;
+  auto run = [&](std::vector<double>* per_net) {
+    std::vector<torch::Tensor> logits;
+    for (size_t i = 0; i < model.nets.size(); ++i) {
+      const auto t0 = Clock::now();
+      logits.push_back(model.nets[i]->forward(in).logits);
+      if (per_net) (*per_net)[i] += seconds_since(t0);
+    }
+    const auto t0 = Clock::now();
+    const auto mix = model.moe->forward(logits);
+    const torch::Tensor pred = mix.fused.argmax(1);
+    if (per_net) per_net->back() += seconds_since(t0);
+    return pred;
+  };
+  run(nullptr);  // warm-up
+  clear_peak();
+  std::vector<double> times, per_net(model.nets.size() + 1, 0.0);
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = Clock::now();
+    const torch::Tensor pred = run(&per_net);
+    times.push_back(seconds_since(t0));
+    if (pred.size(0) != scan.num_points()) throw std::runtime_error("bench_sms: prediction size mismatch");
+  }
+  std::sort(times.begin(), times.end());
+  const double median = times[times.size() / 2];
+  double mean = 0;
+  for (double t : times) mean += t / static_cast<double>(times.size());
+  std::printf("| what | value |\n|---|---|\n");
+  std::printf("| scans/s (median run) | %.3f |\n", 1.0 / median);
+  std::printf("| ms per scan: median / mean / min / max | %.0f / %.0f / %.0f / %.0f |\n", median * 1e3, mean * 1e3,
+              times.front() * 1e3, times.back() * 1e3);
+  for (size_t i = 0; i < model.nets.size(); ++i)
+    std::printf("| ms in %s (mean) | %.0f |\n", cfg.nets[i].name.c_str(), per_net[i] / reps * 1e3);
+  std::printf("| ms in MoE + argmax (mean) | %.2f |\n", per_net.back() / reps * 1e3);
+  std::printf("| RSS before the model / with the model (MiB) | %.0f / %.0f |\n", rss_start, rss_model);
+  std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %.0f |\n", status_mib("VmHWM"));
+  std::printf("| paper (GPU): parameters / FPS | 85.8 M / 8.3 |\n");
+  return 0;
+}

@@ -1,0 +1,342 @@
+// SmsTask: config reading, the nets + MoE model, per-view losses on projected labels, parameter
+// groups, evaluation from the fused logits and the class loadings.
+#include "stages/sms/sms_task.h"
+
+#include <ATen/ATen.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+
+#include "backbones/registry.h"
+#include "limoe/io/atomic_file.h"
+#include "stages/losses/boundary_loss.h"
+#include "stages/losses/cross_entropy.h"
+#include "stages/losses/lovasz_softmax.h"
+#include "stages/sms/projected_labels.h"
+
+namespace limoe::stages {
+namespace {
+
+SmsModelImpl& as_sms(torch::nn::Module& model) {
+  auto* m = dynamic_cast<SmsModelImpl*>(&model);
+  if (!m) throw std::runtime_error("sms: the model is not an SmsModel");
+  return *m;
+}
+
+double weight(config::ConfigObject& o, const std::string& key, double fallback) {
+  const double w = o.get<double>(key, fallback);
+  if (!(w >= 0)) o.fail(key, "loss weights must be >= 0");
+  return w;
+}
+
+void read_weights(config::ConfigObject l, SmsLossWeights& w) {
+  if (l.has("fused")) {
+    auto o = l.object("fused");
+    w.fused_ce = weight(o, "ce", w.fused_ce);
+    o.finish();
+  }
+  if (l.has("range")) {
+    auto o = l.object("range");
+    w.range_ce = weight(o, "ce", w.range_ce);
+    w.range_lovasz = weight(o, "lovasz", w.range_lovasz);
+    w.range_boundary = weight(o, "boundary", w.range_boundary);
+    w.range_point_ce = weight(o, "point_ce", w.range_point_ce);
+    o.finish();
+  }
+  if (l.has("voxel")) {
+    auto o = l.object("voxel");
+    w.voxel_ce = weight(o, "ce", w.voxel_ce);
+    w.voxel_lovasz = weight(o, "lovasz", w.voxel_lovasz);
+    o.finish();
+  }
+  if (l.has("point")) {
+    auto o = l.object("point");
+    w.point_ce = weight(o, "ce", w.point_ce);
+    o.finish();
+  }
+  l.finish();
+}
+
+// Mean of f over the range-image heads.
+template <typename F>
+torch::Tensor mean_over_heads(const std::vector<at::Tensor>& heads, F f) {
+  torch::Tensor acc;
+  for (const auto& h : heads) acc = acc.defined() ? acc + f(h) : f(h);
+  return acc / static_cast<double>(heads.size());
+}
+
+}  // namespace
+
+SmsConfig SmsConfig::read(config::ConfigObject& root) {
+  SmsConfig c;
+  root.get<std::string>("description", "");
+  {
+    auto model = root.object("model");
+    c.nets = read_parts(model, "nets", "use", true, 2, 3);
+    c.num_classes = model.get<int64_t>("num_classes", c.num_classes);
+    if (c.num_classes < 0) model.fail("num_classes", "must be >= 0");
+    c.moe = MoELayerOptions(1, static_cast<int64_t>(c.nets.size()));
+    if (model.has("moe")) {
+      auto m = model.object("moe");
+      c.moe = MoELayerOptions::from_config(m, 1, static_cast<int64_t>(c.nets.size()));
+      m.finish();
+    }
+    model.finish();
+  }
+  {
+    auto data = root.object("data");
+    c.train_data = DataSourceConfig::read(data.object("train"));
+    if (data.has("val") && !data.raw("val").is_null()) c.val_data = DataSourceConfig::read(data.object("val"));
+    data.finish();
+  }
+  if (root.has("sms")) {
+    auto s = root.object("sms");
+    if (s.has("loss")) read_weights(s.object("loss"), c.weights);
+    c.backbone_lr = s.get<double>("backbone_lr", c.backbone_lr);
+    if (!(c.backbone_lr >= 0)) s.fail("backbone_lr", "must be >= 0");
+    c.eval_every = s.get<int64_t>("eval_every", c.eval_every);
+    if (c.eval_every < 0) s.fail("eval_every", "must be >= 0");
+    s.finish();
+  }
+  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  return c;
+}
+
+std::vector<std::string> SmsConfig::net_names() const {
+  std::vector<std::string> out;
+  for (const auto& n : nets) out.push_back(n.name);
+  return out;
+}
+
+SmsModelImpl::SmsModelImpl(const SmsConfig& cfg, int64_t num_classes, bool load_weights, std::vector<std::string>* log) {
+  TORCH_CHECK(num_classes > 0, "SmsModel: num_classes must be > 0");
+  for (const auto& part : cfg.nets) {
+    nlohmann::json b = part.backbone;
+    b["num_classes"] = num_classes;  // every net's heads predict the dataset's C classes
+    const std::string path = "model.nets." + part.name;
+    auto holder = std::make_shared<torch::nn::Module>("SmsNet");
+    auto net = holder->register_module("backbone", backbones::build_backbone(b, path + ".backbone"));
+    register_module(part.name, holder);
+    if (load_weights && part.init_from) {
+      const std::string s = load_part(*holder, *part.init_from, path);
+      if (log) log->push_back(part.name + " from " + part.init_from->path + ": " + s);
+    } else if (log) {
+      log->push_back(part.name + ": random weights (no init_from)");
+    }
+    nets.push_back(net);
+  }
+  MoELayerOptions o = cfg.moe;
+  o.dim(num_classes);
+  moe = register_module("moe", MoELayer(o));
+}
+
+nlohmann::json SmsEval::to_json(const std::vector<std::string>& class_names, const std::vector<std::string>& net_names) const {
+  nlohmann::json j;
+  const auto iou = fused.iou();
+  nlohmann::json per = nlohmann::json::object();
+  for (size_t c = 0; c < iou.size(); ++c) {
+    const std::string name = c < class_names.size() ? class_names[c] : std::to_string(c);
+    per[name] = std::isnan(iou[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * iou[c]);
+  }
+  j["miou"] = 100.0 * fused.miou();
+  j["accuracy"] = 100.0 * fused.accuracy();
+  j["iou"] = per;
+  nlohmann::json by_net = nlohmann::json::object();
+  for (size_t i = 0; i < nets.size() && i < net_names.size(); ++i)
+    by_net[net_names[i]] = {{"miou", 100.0 * nets[i].miou()}, {"accuracy", 100.0 * nets[i].accuracy()}};
+  j["nets"] = by_net;
+  j["scans"] = scans;
+  j["points"] = fused.total();
+  return j;
+}
+
+SmsTask::SmsTask(SmsConfig cfg) : cfg_(std::move(cfg)), train_(std::make_shared<DataSource>(cfg_.train_data)) {
+  if (cfg_.val_data) val_ = std::make_shared<DataSource>(*cfg_.val_data);
+  num_classes_ = cfg_.num_classes > 0 ? cfg_.num_classes : train_->label_map().num_classes();
+  if (val_ && val_->label_map().num_classes() != train_->label_map().num_classes())
+    throw std::runtime_error(cfg_.val_data->spec.root + ": data.val has " + std::to_string(val_->label_map().num_classes()) +
+                             " classes, data.train " + std::to_string(train_->label_map().num_classes()));
+}
+
+std::shared_ptr<torch::nn::Module> SmsTask::build_model() {
+  build_log_.clear();
+  return std::make_shared<SmsModelImpl>(cfg_, num_classes_, true, &build_log_);
+}
+
+TrainBatch SmsTask::make_batch(const BatchPlan& plan) const {
+  std::vector<data::Scan> scans;
+  for (const auto& ref : plan.items) {
+    data::Scan scan = train_->get(ref.index);
+    if (!scan.has_labels()) throw std::runtime_error(scan.source + ": sms needs point labels");
+    scan.cameras.clear();
+    Rng rng = ref.rng();
+    scans.push_back(augment_scan(scan, cfg_.augment, rng));
+  }
+  TrainBatch b;
+  b.plan = plan;
+  b.scans = data::collate(std::move(scans));
+  return b;
+}
+
+SmsForward SmsTask::forward(SmsModelImpl& m, const data::Batch& batch) const {
+  const backbones::BackboneInput in = backbones::BackboneInput::from_batch(batch);
+  SmsForward f;
+  for (size_t i = 0; i < m.nets.size(); ++i) {
+    backbones::BackboneOutput out = m.nets[i]->forward(in);
+    if (!out.logits.defined())
+      throw std::runtime_error("sms: net " + cfg_.nets[i].name + " (" + m.nets[i]->type_name() + ") gave no point logits");
+    f.point_logits.push_back(out.logits);
+    f.outputs.push_back(std::move(out));
+  }
+  f.mix = m.moe->forward(f.point_logits);
+  return f;
+}
+
+LossDict SmsTask::losses(const SmsForward& f, const data::Batch& batch) const {
+  if (!batch.labels.defined()) throw std::runtime_error("sms: the batch has no labels");
+  const at::Tensor& labels = batch.labels;
+  const int64_t C = num_classes_;
+  const SmsLossWeights& w = cfg_.weights;
+  LossDict d;
+  d["fused.ce"] = losses::cross_entropy(f.mix.fused, labels, C);
+  torch::Tensor loss = w.fused_ce * d["fused.ce"];
+  for (size_t i = 0; i < f.outputs.size(); ++i) {
+    const std::string& name = cfg_.nets[i].name;
+    const std::string& kind = cfg_.nets[i].loss;
+    const backbones::BackboneOutput& out = f.outputs[i];
+    torch::Tensor term;
+    if (kind == "range") {
+      if (out.range_logits.empty() || !out.range_rows.defined())
+        throw std::runtime_error("sms: net " + name + " has loss \"range\" but gives no range-image logits (use FRNet)");
+      const auto& first = out.range_logits[0];
+      const at::Tensor pix = range_image_labels(labels, batch.batch_index, out.range_rows, out.range_cols, first.size(0),
+                                                first.size(2), first.size(3), C);
+      d[name + ".ce"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::cross_entropy(h, pix, C); });
+      d[name + ".lovasz"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::lovasz_softmax(h, pix, C); });
+      d[name + ".boundary"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::boundary_loss(h, pix, C); });
+      d[name + ".point_ce"] = losses::cross_entropy(out.logits, labels, C);
+      term = w.range_ce * d[name + ".ce"] + w.range_lovasz * d[name + ".lovasz"] + w.range_boundary * d[name + ".boundary"] +
+             w.range_point_ce * d[name + ".point_ce"];
+    } else if (kind == "voxel") {
+      if (!out.voxel_logits.defined() || !out.point_to_voxel.defined())
+        throw std::runtime_error("sms: net " + name + " has loss \"voxel\" but gives no voxel logits (use a voxel net)");
+      const at::Tensor vl = majority_labels(labels, out.point_to_voxel, out.voxel_logits.size(0), C);
+      d[name + ".ce"] = losses::cross_entropy(out.voxel_logits, vl, C);
+      d[name + ".lovasz"] = losses::lovasz_softmax(out.voxel_logits, vl, C);
+      term = w.voxel_ce * d[name + ".ce"] + w.voxel_lovasz * d[name + ".lovasz"];
+    } else {
+      d[name + ".ce"] = losses::cross_entropy(out.logits, labels, C);
+      term = w.point_ce * d[name + ".ce"];
+    }
+    d[name] = term;
+    loss = loss + term;
+  }
+  d["loss"] = loss;
+  return d;
+}
+
+LossDict SmsTask::compute_loss(torch::nn::Module& model, const TrainBatch& batch) {
+  SmsModelImpl& m = as_sms(model);
+  const SmsForward f = forward(m, batch.scans);
+  LossDict d = losses(f, batch.scans);
+  const at::Tensor g = f.mix.gates.detach().mean(0);
+  for (size_t i = 0; i < cfg_.nets.size(); ++i) d["gate_" + cfg_.nets[i].name] = g[static_cast<int64_t>(i)].to(torch::kDouble);
+  return d;
+}
+
+std::vector<ParamGroupConfig> SmsTask::param_groups(const OptimizerConfig& cfg) const {
+  std::vector<ParamGroupConfig> groups = cfg.groups;
+  for (const auto& net : cfg_.nets) {
+    const std::string base = net.name + ".backbone.";
+    for (const auto& h : head_prefixes(net.backbone.value("type", ""))) {
+      ParamGroupConfig g;
+      g.prefix = base + h;  // heads: "other parameters", the optimizer's lr
+      groups.push_back(g);
+    }
+    ParamGroupConfig trunk;
+    trunk.prefix = base;
+    trunk.lr = cfg_.backbone_lr;
+    groups.push_back(trunk);
+  }
+  return groups;
+}
+
+analysis::ExpertLoading SmsTask::make_class_loading() const {
+  std::vector<std::string> names = class_names();
+  names.resize(static_cast<size_t>(num_classes_));
+  for (size_t c = 0; c < names.size(); ++c)
+    if (names[c].empty()) names[c] = std::to_string(c);
+  return analysis::ExpertLoading("class", names, cfg_.net_names());
+}
+
+SmsEval SmsTask::evaluate(SmsModelImpl& model, const DataSource& source, analysis::ExpertLoading* by_class,
+                          int64_t max_scans) const {
+  torch::NoGradGuard no_grad;
+  const bool was_training = model.is_training();
+  model.eval();
+  SmsEval e;
+  e.fused = metrics::ConfusionMatrix(num_classes_);
+  for (size_t i = 0; i < cfg_.nets.size(); ++i) e.nets.emplace_back(num_classes_);
+  const int64_t n = max_scans > 0 ? std::min(max_scans, source.size()) : source.size();
+  for (int64_t i = 0; i < n; ++i) {
+    data::Scan scan = source.get(i);
+    if (!scan.has_labels()) throw std::runtime_error(scan.source + ": evaluation needs point labels");
+    scan.cameras.clear();
+    const data::Batch one = data::collate({scan});
+    const SmsForward f = forward(model, one);
+    // The prediction is the fused logits' argmax (noise off in eval).
+    e.fused.update(f.mix.fused.argmax(1), one.labels);
+    for (size_t k = 0; k < f.point_logits.size(); ++k) e.nets[k].update(f.point_logits[k].argmax(1), one.labels);
+    if (by_class) by_class->add(f.mix.gates, one.labels);
+    ++e.scans;
+  }
+  if (was_training) model.train();
+  return e;
+}
+
+void SmsEvalHook::run(Trainer& t, const std::string& when) {
+  if (!t.is_lead() || !task_.val_data() || t.step() == last_step_) return;
+  last_step_ = t.step();
+  SmsModelImpl& m = as_sms(t.model());
+  analysis::ExpertLoading by_class = task_.make_class_loading();
+  const SmsEval e = task_.evaluate(m, *task_.val_data(), &by_class);
+  nlohmann::json j = e.to_json(task_.class_names(), task_.config().net_names());
+  j["step"] = t.step();
+  j["epoch"] = t.step() / std::max<int64_t>(t.steps_per_epoch(), 1);
+  j["when"] = when;
+  j["mode"] = "sms";
+  last_ = j;
+  namespace fs = std::filesystem;
+  const std::string dir = t.options().work_dir;
+  io::write_text_atomically((fs::path(dir) / "eval.json").string(), j.dump(2) + "\n");
+  std::string lines;
+  const fs::path jsonl = fs::path(dir) / "eval.jsonl";
+  if (fs::exists(jsonl)) lines = io::read_file(jsonl.string());
+  lines += j.dump() + "\n";
+  io::write_text_atomically(jsonl.string(), lines);
+  if (when == "end")
+    analysis::write_loading(by_class, (fs::path(dir) / "loadings").string(), "sms_class",
+                            "SMS expert loadings by class (eval gates on data.val)");
+  std::string nets;
+  for (const auto& [name, v] : j["nets"].items()) {
+    char b[64];
+    std::snprintf(b, sizeof b, " %s %.2f", name.c_str(), v["miou"].get<double>());
+    nets += b;
+  }
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.2f", j["miou"].get<double>());
+  t.log("eval (" + when + ", step " + std::to_string(t.step()) + ") on " + std::to_string(e.scans) + " scans: fused mIoU " +
+        buf + " (nets:" + nets + ")");
+}
+
+void SmsEvalHook::after_epoch(Trainer& t) {
+  const int64_t every = task_.config().eval_every;
+  if (every <= 0 || t.steps_per_epoch() <= 0) return;
+  const int64_t epochs_done = t.step() / t.steps_per_epoch();
+  if (epochs_done > 0 && epochs_done % every == 0 && t.step() < t.total_steps()) run(t, "epoch");
+}
+
+void SmsEvalHook::after_train(Trainer& t) { run(t, "end"); }
+
+}  // namespace limoe::stages
