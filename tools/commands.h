@@ -18,6 +18,7 @@ struct GlobalOptions {
 };
 
 void register_info_commands(CLI::App& app, GlobalOptions& global);   // info
+void register_models_command(CLI::App& app, GlobalOptions& global);  // models
 void register_data_commands(CLI::App& app, GlobalOptions& global);   // generate, inspect
 void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench data
 void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo

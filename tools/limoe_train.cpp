@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   bool show_version = false;
   app.add_flag("--version", show_version, "Print versions, the BLAS in use and exit");
   limoe::tools::register_info_commands(app, global);
+  limoe::tools::register_models_command(app, global);
   limoe::tools::register_data_commands(app, global);
   limoe::tools::register_demo_command(app, global);
   limoe::tools::register_bench_commands(app, global);

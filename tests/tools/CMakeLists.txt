@@ -42,3 +42,11 @@ limoe_tool_test(corrupt_fixture ok "beam_missing/light" corrupt --input ${FX}/sq
   --label-dir velodyne --output ${SCRATCH}/corrupt --corruptions beam_missing crosstalk --severities light --max-scans 1)
 limoe_tool_test(corrupt_bad_name fail "no_such" corrupt --input ${FX}/squeezesegv3/sample_data --sequences 00
   --label-dir velodyne --output ${SCRATCH}/corrupt2 --corruptions no_such)
+
+# models: paper-size counts of DESIGN.md section 6, tiny configs, every net of a stage config
+limoe_tool_test(models_paper ok "37,927,968" models)
+limoe_tool_test(models_tiny ok "minkunet34-tiny.json" models --tiny)
+limoe_tool_test(models_sms_config ok "model.nets.range.backbone" models --config ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34_moe-100e-1pct_nuscenes.json)
+limoe_tool_test(models_json ok "\"parameters\": 10027829" models --json)
+limoe_tool_test(models_missing_config fail "no_such.json" models --config ${SCRATCH}/no_such.json)
+limoe_tool_test(models_bad_key fail "model.backbone.widht" models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/minkunet34-tiny.json --set model.backbone.widht=2)
