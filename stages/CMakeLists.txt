@@ -51,6 +51,11 @@ list(APPEND LIMOE_STAGES_SOURCES
   analysis/analyze.cc
 )
 
+# --- eval ---
+list(APPEND LIMOE_STAGES_SOURCES
+  eval/segmentor.cc
+)
+
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
 target_include_directories(limoe_stages PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

@@ -35,6 +35,11 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_analysis.cc
 )
 
+# --- eval ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_eval_segmentor.cc
+)
+
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
 target_link_libraries(stages_tests PRIVATE limoe_stages)
 limoe_use_torch_pch(stages_tests)

@@ -1,0 +1,206 @@
+// load_segmentor: checkpoint -> stage detection -> typed config -> model -> weights -> logits.
+#include "stages/eval/segmentor.h"
+
+#include <filesystem>
+#include <stdexcept>
+
+#include "limoe/config/config.h"
+#include "limoe/io/atomic_file.h"
+#include "stages/checkpoint.h"
+#include "stages/probe/segmentation_task.h"
+#include "stages/sms/sms_task.h"
+#include "stages/trainer.h"
+
+namespace limoe::stages {
+namespace {
+namespace fs = std::filesystem;
+
+// The stage that wrote a config. The resolved config does not name its subcommand, so the stage
+// is read from its keys: "model.nets" + "model.use" is SMS, "model.backbone" a single-view
+// segmentation run whose section ("probe" / "finetune") tells the mode. A segmentation config
+// without either section is told apart by what trained: a probe's optimizer holds the head only
+// (2 tensors), a fine-tune's holds the backbone too.
+std::string detect_stage(const nlohmann::json& cfg, const Checkpoint& ckpt, const std::string& path) {
+  const auto model = cfg.find("model");
+  if (model == cfg.end() || !model->is_object())
+    throw std::runtime_error(path + ": the checkpoint's config has no \"model\" object; not a segmentor checkpoint");
+  for (const char* other : {"pretrain", "pretrain_2d", "cml"})
+    if (cfg.contains(other))
+      throw std::runtime_error(path + ": a " + std::string(other) +
+                               " checkpoint gives features, not classes; evaluate a probe, finetune or sms "
+                               "checkpoint");
+  if (model->contains("nets") && model->contains("use")) return "sms";
+  if (model->contains("experts") || model->contains("student"))
+    throw std::runtime_error(path + ": a cml checkpoint gives features, not classes; evaluate a probe, finetune or "
+                             "sms checkpoint");
+  if (!model->contains("backbone"))
+    throw std::runtime_error(path + ": the config's \"model\" has neither \"backbone\" (probe/finetune) nor "
+                             "\"nets\" (sms); unknown stage");
+  if (cfg.contains("probe")) return "probe";
+  if (cfg.contains("finetune")) return "finetune";
+  int64_t trained = 0;
+  if (ckpt.extra.contains("param_groups") && ckpt.extra["param_groups"].is_array())
+    for (const auto& g : ckpt.extra["param_groups"]) trained += g.value("parameters", int64_t{0});
+  return trained == 2 ? "probe" : "finetune";
+}
+
+const at::Tensor* find_tensor(const StateDict& state, const std::string& name) {
+  for (const auto& [k, v] : state)
+    if (k == name) return &v;
+  return nullptr;
+}
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+// C as the stored weights say it (the head's rows); 0 when no head tensor tells.
+int64_t classes_in_state(const StateDict& state, const std::string& stage) {
+  if (stage != "sms") {
+    const at::Tensor* w = find_tensor(state, "head.weight");
+    return w && w->dim() == 2 ? w->size(0) : 0;
+  }
+  if (const at::Tensor* w = find_tensor(state, "moe.fusion.weight"); w && w->dim() == 2) return w->size(0);
+  for (const auto& [k, v] : state)
+    if (ends_with(k, ".backbone.head.weight") && v.dim() == 2) return v.size(0);
+  return 0;
+}
+
+std::shared_ptr<const data::LabelMap> try_load_map(const std::string& name) {
+  try {
+    return std::make_shared<const data::LabelMap>(data::LabelMap::load(name));
+  } catch (const std::exception&) {
+    return nullptr;
+  }
+}
+
+// Runs `f`; an error that does not name the checkpoint (e.g. a backbone option the registry
+// rejects) gets its path in front.
+template <typename F>
+auto with_path(const std::string& path, F f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    if (what.find(path) != std::string::npos) throw;
+    throw std::runtime_error(path + ": building the model of the stored config: " + what);
+  }
+}
+
+}  // namespace
+
+std::shared_ptr<const data::LabelMap> find_label_map(const data::DatasetSpec& spec) {
+  if (!spec.label_map.empty()) return try_load_map(spec.label_map);
+  const fs::path root(spec.root);
+  const fs::path manifest = root / data::kDatasetManifest;
+  if (fs::exists(manifest)) {
+    try {
+      const auto j = nlohmann::json::parse(io::read_file(manifest.string()));
+      if (j.is_object() && j.contains("label_map") && j["label_map"].is_string())
+        return try_load_map(j["label_map"].get<std::string>());
+    } catch (const std::exception&) {
+      // An unreadable manifest: fall through to the layout's default.
+    }
+  }
+  std::string layout = spec.layout;
+  if (layout == "auto" && fs::is_directory(root)) {
+    if (fs::is_directory(root / "sequences")) layout = "kitti";
+    else
+      for (const auto& e : fs::directory_iterator(root))
+        if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) layout = "nuscenes";
+  }
+  if (layout == "kitti") return try_load_map("semantickitti");
+  if (layout == "nuscenes") return try_load_map("nuscenes");
+  return nullptr;
+}
+
+LoadedSegmentor load_segmentor(const std::string& checkpoint_path) {
+  std::string path = checkpoint_path;
+  if (fs::is_directory(path)) {
+    const fs::path last = fs::path(path) / "checkpoints" / "last.ckpt";
+    if (!fs::exists(last)) throw std::runtime_error(path + ": a folder without checkpoints/last.ckpt");
+    path = last.string();
+  }
+  if (!fs::exists(path)) throw std::runtime_error(path + ": checkpoint file not found");
+  const Checkpoint ckpt = load_checkpoint(path);  // names the file when truncated or corrupt
+
+  LoadedSegmentor s;
+  s.path = path;
+  s.step = ckpt.step;
+  try {
+    s.config = nlohmann::json::parse(ckpt.config);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(path + ": the stored config is not valid JSON: " + e.what());
+  }
+  if (!s.config.is_object()) throw std::runtime_error(path + ": the stored config is not a JSON object");
+  s.stage = detect_stage(s.config, ckpt, path);
+
+  const std::string source = path + " (stored config)";
+  const int64_t state_classes = classes_in_state(ckpt.model, s.stage);
+  // Reads the whole config strictly (as the stage did) so a config that no longer parses is
+  // reported here, with its key path, rather than as a shape mismatch later.
+  config::ConfigObject root(s.config, "", source);
+  EngineConfig::read(root);
+  int64_t config_classes = 0, explicit_classes = 0;
+  DataSourceConfig train_data;
+  if (s.stage == "sms") {
+    SmsConfig cfg = SmsConfig::read(root);
+    root.finish();
+    config_classes = explicit_classes = cfg.num_classes;
+    train_data = cfg.train_data;
+    s.net_names = cfg.net_names();
+    s.label_map = find_label_map(train_data.spec);
+    if (config_classes <= 0 && s.label_map) config_classes = s.label_map->num_classes();
+    s.num_classes = state_classes > 0 ? state_classes : config_classes;
+    if (s.num_classes <= 0)
+      throw std::runtime_error(path + ": cannot tell the number of classes (no head weights, no label map found)");
+    auto model = with_path(path, [&] { return std::make_shared<SmsModelImpl>(cfg, s.num_classes, false); });
+    load_module_state(*model, ckpt.model, path);
+    model->eval();
+    s.model = model;
+    s.logits = [model](const backbones::BackboneInput& in) {
+      torch::NoGradGuard no_grad;
+      model->eval();  // eval mode: the MoE draws no noise (unless the config asked for noise_in_eval)
+      std::vector<at::Tensor> per_net;
+      for (auto& net : model->nets) {
+        backbones::BackboneOutput out = net->forward(in);
+        if (!out.logits.defined()) throw std::runtime_error("sms segmentor: a net gave no point logits");
+        per_net.push_back(out.logits);
+      }
+      return model->moe->forward(per_net).fused;
+    };
+  } else {
+    const SegmentationMode mode = s.stage == "probe" ? SegmentationMode::kLinearProbe : SegmentationMode::kFinetune;
+    SegmentationConfig cfg = SegmentationConfig::read(root, mode);
+    root.finish();
+    config_classes = explicit_classes = cfg.num_classes;
+    train_data = cfg.train_data;
+    s.label_map = find_label_map(train_data.spec);
+    if (config_classes <= 0 && s.label_map) config_classes = s.label_map->num_classes();
+    s.num_classes = state_classes > 0 ? state_classes : config_classes;
+    if (s.num_classes <= 0)
+      throw std::runtime_error(path + ": cannot tell the number of classes (no head.weight, no label map found)");
+    auto model = with_path(path, [&] { return std::make_shared<SegmentationModelImpl>(cfg.backbone, s.num_classes); });
+    load_module_state(*model, ckpt.model, path);
+    model->eval();
+    s.net_names = {model->backbone->type_name()};
+    s.model = model;
+    s.logits = [model](const backbones::BackboneInput& in) {
+      torch::NoGradGuard no_grad;
+      model->eval();
+      return model->head->forward(model->backbone->forward(in).point_feats);
+    };
+  }
+  if (explicit_classes > 0 && state_classes > 0 && explicit_classes != state_classes)
+    throw std::runtime_error(path + ": the stored weights predict " + std::to_string(state_classes) +
+                             " classes but the config's model.num_classes is " + std::to_string(explicit_classes));
+  if (s.label_map && s.label_map->num_classes() == s.num_classes) {
+    s.class_names = s.label_map->class_names;
+  } else {
+    s.label_map = nullptr;  // a map of another size would mislabel every class
+    for (int64_t c = 0; c < s.num_classes; ++c) s.class_names.push_back("class_" + std::to_string(c));
+  }
+  return s;
+}
+
+}  // namespace limoe::stages

@@ -1,0 +1,47 @@
+// A trained segmentor loaded back from any checkpoint the segmentation stages write (probe /
+// finetune: SegmentationModel; sms: the SMS nets + MoE), with one `logits` call for all of them.
+// Not for: stage-1 / CML checkpoints (they give features, not classes), training or metrics.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "backbones/backbone.h"
+#include "limoe/data/label_map.h"
+#include "stages/pretrain/dataset_config.h"
+
+namespace limoe::stages {
+
+struct LoadedSegmentor {
+  std::string stage;                         // "probe" | "finetune" | "sms"
+  std::string path;                          // the checkpoint file read
+  nlohmann::json config;                     // the resolved config stored with the checkpoint
+  std::shared_ptr<torch::nn::Module> model;  // SegmentationModelImpl or SmsModelImpl, eval mode
+  int64_t num_classes = 0;
+  std::vector<std::string> class_names;      // from the config's label map ("class_<i>" if unknown)
+  // The training data's label map (raw ids <-> train ids); null when it could not be found (the
+  // training data moved away and its config names no map).
+  std::shared_ptr<const data::LabelMap> label_map;
+  std::vector<std::string> net_names;        // sms: the nets in gate order; else {backbone type}
+  int64_t step = 0;                          // optimizer steps of the checkpoint
+  // [P, C] float32 logits of a batch of scans (eval mode, no grad, MoE noise off).
+  std::function<at::Tensor(const backbones::BackboneInput&)> logits;
+};
+
+// `checkpoint_path`: a checkpoint file or a work folder (its checkpoints/last.ckpt).
+// Throws std::runtime_error naming the file and the problem (missing, corrupt or truncated, not a
+// segmentor's stage, config that does not build, weights that do not match the config).
+LoadedSegmentor load_segmentor(const std::string& checkpoint_path);
+
+// The label map a data source uses, found without opening the dataset: its "label_map", else its
+// root's dataset.json, else the layout's default (semantickitti / nuscenes). Null when none of
+// them is available (e.g. the root no longer exists and the layout is "auto").
+std::shared_ptr<const data::LabelMap> find_label_map(const data::DatasetSpec& spec);
+
+}  // namespace limoe::stages
