@@ -29,6 +29,8 @@ add_subdirectory(backbones)
 add_subdirectory(stages)
 add_subdirectory(tools)
 add_subdirectory(bench)
+# find_package(limoe) for C++ users: installed targets, headers, configs, package config.
+include(LimoePackage)
 
 if(LIMOE_BUILD_TESTS)
   enable_testing()
