@@ -74,6 +74,14 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/robustness DESTINATION share/lim
 # robustness.cc looks up the shipped baselines in the source tree (find_robustness_baseline).
 set_source_files_properties(metrics/robustness.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# --- eval: prediction files and pictures ---
+list(APPEND LIMOE_CORE_SOURCES
+  corrupt/corrupt_nuscenes.cc
+  io/prediction_files.cc
+  viz/palette.cc
+  viz/bev.cc
+)
+
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})
 target_include_directories(limoe_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

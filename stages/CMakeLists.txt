@@ -54,6 +54,8 @@ list(APPEND LIMOE_STAGES_SOURCES
 # --- eval ---
 list(APPEND LIMOE_STAGES_SOURCES
   eval/segmentor.cc
+  eval/evaluate.cc
+  eval/predict.cc
 )
 
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})

@@ -4,6 +4,7 @@ add_executable(limoe_train
   command_bench.cc
   command_corrupt.cc
   command_data.cc
+  command_eval.cc
   command_demo.cc
   command_info.cc
   command_models.cc

@@ -1,4 +1,5 @@
-// `limoe_train corrupt`: a Robo3D-style corrupted copy of a SemanticKITTI-layout dataset.
+// `limoe_train corrupt`: a Robo3D-style corrupted copy of a SemanticKITTI- or nuScenes-layout dataset.
+#include <filesystem>
 #include <iostream>
 
 #include "limoe/corrupt/corrupt_dataset.h"
@@ -10,7 +11,7 @@ namespace limoe::tools {
 namespace {
 
 struct CorruptArgs {
-  std::string input, output, label_map = "semantickitti", label_dir = "labels", benchmark = "semantickitti-c";
+  std::string input, output, label_map, label_dir = "labels", benchmark, layout = "auto", version;
   std::string laser_calibration;
   std::vector<std::string> sequences{"08"};
   std::vector<std::string> corruptions, severities;
@@ -22,7 +23,7 @@ struct CorruptArgs {
 
 void run_corrupt(const CorruptArgs& a) {
   if (a.list) {
-    const auto bench = corrupt::parse_benchmark(a.benchmark);
+    const auto bench = corrupt::parse_benchmark(a.benchmark.empty() ? "semantickitti-c" : a.benchmark);
     for (const auto& name : corrupt::corruption_names())
       for (int s = 0; s < corrupt::kNumSeverities; ++s)
         std::cout << name << "/" << corrupt::severity_name(static_cast<corrupt::Severity>(s)) << ": "
@@ -35,10 +36,19 @@ void run_corrupt(const CorruptArgs& a) {
   o.output_root = a.output;
   o.sequences = a.sequences.size() == 1 && a.sequences[0] == "all" ? std::vector<std::string>{} : a.sequences;
   o.label_map = a.label_map;
+  o.layout = a.layout;
+  o.version = a.version;
   o.label_dir = a.label_dir;
   o.corruptions = a.corruptions;
   for (const auto& s : a.severities) o.severities.push_back(corrupt::parse_severity(s));
-  o.benchmark = corrupt::parse_benchmark(a.benchmark);
+  // The parameter table follows the layout unless chosen: nuScenes inputs get nuScenes-C's.
+  bool nuscenes = a.layout == "nuscenes";
+  if (a.layout == "auto" && !std::filesystem::is_directory(std::filesystem::path(a.input) / "sequences") &&
+      std::filesystem::is_directory(a.input))
+    for (const auto& e : std::filesystem::directory_iterator(a.input))
+      nuscenes = nuscenes || (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0);
+  o.benchmark = corrupt::parse_benchmark(!a.benchmark.empty() ? a.benchmark : nuscenes ? "nuscenes-c" : "semantickitti-c");
+  if (nuscenes) o.num_rings = 32;
   o.seed = a.seed;
   o.laser_calibration = a.laser_calibration;
   o.max_scans = a.max_scans;
@@ -62,14 +72,17 @@ void run_corrupt(const CorruptArgs& a) {
 
 void register_corrupt_commands(CLI::App& app, GlobalOptions& global) {
   auto a = std::make_shared<CorruptArgs>();
-  CLI::App* c = app.add_subcommand("corrupt", "Write a Robo3D-style corrupted copy of a SemanticKITTI-layout dataset");
-  c->add_option("--input,-i", a->input, "Dataset root holding sequences/");
+  CLI::App* c = app.add_subcommand("corrupt", "Write a Robo3D-style corrupted copy of a dataset (SemanticKITTI-C or "
+                                              "nuScenes-C layout)");
+  c->add_option("--input,-i", a->input, "Dataset root holding sequences/ (KITTI) or v1.0-*/ (nuScenes)");
   c->add_option("--output,-o", a->output, "Output root: <out>/<corruption>/<severity>/sequences/...");
   c->add_option("--sequences", a->sequences, "Sequences to corrupt ('all' for every one)")->capture_default_str();
   c->add_option("--corruptions", a->corruptions, "Subset of: fog wet_ground snow motion_blur beam_missing crosstalk incomplete_echo cross_sensor (default all)");
   c->add_option("--severities", a->severities, "Subset of light moderate heavy (default all)");
-  c->add_option("--benchmark", a->benchmark, "Parameter set: semantickitti-c or nuscenes-c")->capture_default_str();
-  c->add_option("--label-map", a->label_map, "Label map (name or JSON path)")->capture_default_str();
+  c->add_option("--benchmark", a->benchmark, "Parameter set: semantickitti-c or nuscenes-c (default: by layout)");
+  c->add_option("--layout", a->layout, "auto | kitti | nuscenes")->capture_default_str();
+  c->add_option("--version", a->version, "nuScenes: table folder (default: the only v1.0-*)");
+  c->add_option("--label-map", a->label_map, "Label map (name or JSON path; default: dataset.json's, else the layout's)");
   c->add_option("--label-dir", a->label_dir, "Label folder name (e.g. velodyne)")->capture_default_str();
   c->add_option("--laser-calibration", a->laser_calibration, "HDL-64E calibration YAML for snow");
   c->add_option("--seed", a->seed, "Seed (Robo3D used 1205)")->capture_default_str();

@@ -23,6 +23,7 @@ void register_data_commands(CLI::App& app, GlobalOptions& global);   // generate
 void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench data
 void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo
 void register_corrupt_commands(CLI::App& app, GlobalOptions& global); // corrupt
+void register_eval_commands(CLI::App& app, GlobalOptions& global);    // eval, infer
 void register_pretrain_commands(CLI::App& app, GlobalOptions& global);  // pretrain, pretrain-2d
 void register_probe_commands(CLI::App& app, GlobalOptions& global);     // probe, finetune
 void register_mixture_commands(CLI::App& app, GlobalOptions& global);   // cml, sms, analyze

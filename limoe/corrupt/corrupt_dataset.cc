@@ -12,9 +12,11 @@
 #include <stdexcept>
 #include <thread>
 
+#include "limoe/corrupt/corrupt_nuscenes.h"
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/corrupt/laser_calibration.h"
 #include "limoe/corrupt/random.h"
+#include "limoe/data/dataset.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/point_file.h"
 #include "limoe/io/atomic_file.h"
@@ -42,7 +44,35 @@ std::string setting_root(const std::string& output_root, const std::string& corr
   return (fs::path(output_root) / corruption / severity_name(severity)).string();
 }
 
+std::string input_label_map(const CorruptOptions& options, const std::string& layout_default) {
+  if (!options.label_map.empty()) return options.label_map;
+  const fs::path manifest = fs::path(options.input_root) / data::kDatasetManifest;
+  if (fs::exists(manifest)) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(io::read_file(manifest.string()));
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(manifest.string() + ": invalid JSON: " + e.what());
+    }
+    if (j.is_object() && j.contains("label_map") && j["label_map"].is_string()) return j["label_map"].get<std::string>();
+  }
+  return layout_default;
+}
+
+bool is_nuscenes_input(const CorruptOptions& options) {
+  if (options.layout == "nuscenes") return true;
+  if (options.layout == "kitti") return false;
+  if (options.layout != "auto")
+    throw std::invalid_argument("corrupt: layout '" + options.layout + "' is none of auto, kitti, nuscenes");
+  const fs::path root(options.input_root);
+  if (!fs::is_directory(root) || fs::is_directory(root / "sequences")) return false;
+  for (const auto& e : fs::directory_iterator(root))
+    if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) return true;
+  return false;
+}
+
 CorruptSummary write_corrupted_dataset(const CorruptOptions& options) {
+  if (is_nuscenes_input(options)) return write_corrupted_nuscenes(options);
   if (options.output_root.empty()) throw std::invalid_argument("corrupt: output folder is empty");
   if (fs::exists(options.input_root) && fs::exists(options.output_root) &&
       fs::equivalent(options.input_root, options.output_root))
@@ -56,7 +86,7 @@ CorruptSummary write_corrupted_dataset(const CorruptOptions& options) {
   ko.sequences = options.sequences;
   ko.velodyne_dir = options.velodyne_dir;
   ko.label_dir = options.label_dir;
-  ko.label_map = options.label_map;
+  ko.label_map = input_label_map(options, "semantickitti");
   ko.load_labels = true;
   ko.cameras = {};
   ko.load_images = false;
@@ -82,10 +112,15 @@ CorruptSummary write_corrupted_dataset(const CorruptOptions& options) {
   {
     nlohmann::json m;
     m["format"] = "limoe corrupted dataset (SemanticKITTI-C layout)";
+    m["layout"] = "kitti";
     m["input_root"] = options.input_root;
+    m["sequences"] = options.sequences;
+    m["velodyne_dir"] = options.velodyne_dir;
+    m["label_dir"] = options.label_dir;
     m["benchmark"] = benchmark_name(options.benchmark);
     m["seed"] = options.seed;
     m["label_map"] = labels->name;
+    m["label_map_path"] = labels->path;  // for maps that are not found by name
     m["ignore_raw_id"] = ignore_raw;
     m["laser_calibration"] = options.laser_calibration;
     m["scans"] = total;

@@ -1,7 +1,7 @@
 // Writes corrupted copies of a SemanticKITTI-layout dataset the way SemanticKITTI-C is laid out:
-// <out>/<corruption>/<severity>/sequences/SS/{velodyne,labels}/NNNNNN.{bin,label}.
-// Not for: reading corrupted sets back (use KittiDataset on <out>/<corruption>/<severity>) or
-// nuScenes-layout output.
+// <out>/<corruption>/<severity>/sequences/SS/{velodyne,labels}/NNNNNN.{bin,label}; nuScenes-layout
+// inputs go to corrupt_nuscenes.h. Not for: reading corrupted sets back (open_dataset on
+// <out>/<corruption>/<severity>).
 #pragma once
 
 #include <cstdint>
@@ -25,7 +25,9 @@ struct CorruptOptions {
   std::vector<std::string> sequences = {"08"};  // SemanticKITTI-C uses the val sequence; empty = all
   std::string velodyne_dir = "velodyne";
   std::string label_dir = "labels";             // e.g. "velodyne" when labels sit beside the scans
-  std::string label_map = "semantickitti";      // name or JSON path (LabelMap::load)
+  std::string label_map;                        // name or JSON path; "" = the layout's default
+  std::string layout = "auto";                  // auto | kitti | nuscenes (auto: v1.0-* without sequences/)
+  std::string version;                          // nuscenes: table folder; "" = the only v1.0-*
   std::string output_root;
   std::vector<std::string> corruptions;         // names (corruption_names()); empty = all 8
   std::vector<Severity> severities;             // empty = all 3
@@ -54,11 +56,16 @@ struct CorruptSummary {
   std::vector<SettingSummary> settings;  // in corruption_names() x severity order
 };
 
-// Corrupts every selected scan in every selected setting. Label files keep each surviving point's
+// Corrupts every selected scan in every selected setting (a nuScenes layout: see
+// write_corrupted_nuscenes). Label files keep each surviving point's
 // original raw id (label & 0xFFFF, as SemanticKITTI-C); corrupted points get ignore_raw_label().
 // Every file is written atomically; a manifest "<out>/corruptions.json" lists the settings,
 // parameters and seed. Throws naming the file on any I/O or format error.
 CorruptSummary write_corrupted_dataset(const CorruptOptions& options);
+
+// The label map a corrupt run uses when options.label_map is empty: <root>/dataset.json's
+// "label_map" when present, else `layout_default` ("semantickitti" / "nuscenes").
+std::string input_label_map(const CorruptOptions& options, const std::string& layout_default);
 
 // The smallest raw id that the label map sends to ignore (0 "unlabeled" for SemanticKITTI);
 // throws naming the map when none does.

@@ -36,5 +36,11 @@ list(APPEND LIMOE_TEST_SOURCES
   corrupt/test_sensor_corruptions.cc
   corrupt/test_weather_corruptions.cc
 )
+# --- eval ---
+list(APPEND LIMOE_TEST_SOURCES
+  corrupt/test_corrupt_nuscenes.cc
+  io/test_prediction_files.cc
+  viz/test_viz.cc
+)
 limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
 target_link_libraries(limoe_tests PRIVATE limoe_core)

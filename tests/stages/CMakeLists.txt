@@ -38,6 +38,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 # --- eval ---
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_eval_segmentor.cc
+  test_eval_runner.cc
 )
 
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})

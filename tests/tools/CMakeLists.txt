@@ -50,3 +50,39 @@ limoe_tool_test(models_sms_config ok "model.nets.range.backbone" models --config
 limoe_tool_test(models_json ok "\"parameters\": 10027829" models --json)
 limoe_tool_test(models_missing_config fail "no_such.json" models --config ${SCRATCH}/no_such.json)
 limoe_tool_test(models_bad_key fail "model.backbone.widht" models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/minkunet34-tiny.json --set model.backbone.widht=2)
+
+# --- eval and infer ---
+# A tiny probe trained 2 steps on a generated set, then eval (table + JSON), errors, a corrupted
+# copy evaluated with --robustness, infer with PLY and BEV pictures, and a nuScenes-C copy.
+foreach(sub eval infer)
+  limoe_tool_test(help_${sub} ok "--checkpoint" ${sub} --help)
+endforeach()
+set(EVD ${SCRATCH}/eval)
+limoe_tool_test(eval_generate ok "wrote 2" generate --out ${EVD}/data --scans 2 --seed 3 --azimuth-steps 240 --cameras 1)
+limoe_tool_test(eval_train ok "miou" probe --config ${PROJECT_SOURCE_DIR}/configs/probe_minkunet34-tiny_linear-tiny_synthetic.json
+  --work-dir ${EVD}/probe --resume auto --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val.root=${EVD}/data --set train.max_steps=2 --set train.num_workers=0)
+set_tests_properties(tool.eval_train PROPERTIES DEPENDS tool.eval_generate)
+limoe_tool_test(eval_probe ok "mIoU" eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/eval.json --confusion -q)
+add_test(NAME tool.eval_json COMMAND grep -q "\"per_class\"" ${EVD}/eval.json)
+limoe_tool_test(eval_missing_checkpoint fail "no/such.ckpt" eval --checkpoint ${EVD}/no/such.ckpt --data ${EVD}/data)
+limoe_tool_test(eval_wrong_classes fail "19 classes" eval --checkpoint ${EVD}/probe --data ${FX}/squeezesegv3/sample_data
+  --label-dir velodyne -q)
+limoe_tool_test(eval_bad_split fail "--split" eval --checkpoint ${EVD}/probe --data ${EVD}/data --split nope -q)
+limoe_tool_test(eval_corrupt ok "crosstalk/heavy" corrupt --input ${EVD}/data --sequences all --output ${EVD}/corrupt
+  --corruptions beam_missing crosstalk --benchmark nuscenes-c)
+limoe_tool_test(eval_robustness ok "mCE" eval --checkpoint ${EVD}/probe --robustness ${EVD}/corrupt --out ${EVD}/robust.json -q)
+limoe_tool_test(infer_folder ok "_error.png" infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne
+  --out ${EVD}/infer --ply --bev --bev-range 40)
+limoe_tool_test(infer_missing fail "no_such.bin" infer --checkpoint ${EVD}/probe --input ${EVD}/no_such.bin --out ${EVD}/infer2)
+limoe_tool_test(eval_generate_nuscenes ok "nuscenes layout" generate --out ${EVD}/nus --scans 2 --layout nuscenes
+  --azimuth-steps 240 --cameras 1)
+limoe_tool_test(eval_corrupt_nuscenes ok "beam_missing/light" corrupt --input ${EVD}/nus --output ${EVD}/nus_c
+  --corruptions beam_missing --severities light)
+limoe_tool_test(eval_read_nuscenes_c ok "\"scans\": 2" inspect ${EVD}/nus_c/beam_missing/light --cameras none --json)
+set_tests_properties(tool.eval_probe tool.eval_wrong_classes tool.eval_bad_split tool.eval_corrupt tool.infer_folder
+  tool.infer_missing PROPERTIES DEPENDS tool.eval_train)
+set_tests_properties(tool.eval_json PROPERTIES DEPENDS tool.eval_probe)
+set_tests_properties(tool.eval_robustness PROPERTIES DEPENDS tool.eval_corrupt)
+set_tests_properties(tool.eval_corrupt_nuscenes PROPERTIES DEPENDS tool.eval_generate_nuscenes)
+set_tests_properties(tool.eval_read_nuscenes_c PROPERTIES DEPENDS tool.eval_corrupt_nuscenes)

@@ -1,0 +1,326 @@
+// Evaluation runner: scan selection, per-scan forward + confusion counts, JSON / table output, and
+// the robustness run over a corrupted-dataset manifest.
+#include "stages/eval/evaluate.h"
+
+#include <ATen/ATen.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "limoe/data/splits.h"
+#include "limoe/io/atomic_file.h"
+
+namespace limoe::stages {
+namespace {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+bool is_split_file(const std::string& s) {
+  return s.find('/') != std::string::npos || (s.size() > 4 && s.compare(s.size() - 4, 4, ".txt") == 0);
+}
+
+// The official SemanticKITTI sequences of a split name (FORMATS.md §1).
+std::vector<std::string> kitti_split_sequences(const std::string& split) {
+  if (split == "train") return {"00", "01", "02", "03", "04", "05", "06", "07", "09", "10"};
+  if (split == "val") return {"08"};
+  if (split == "test") return {"11", "12", "13", "14", "15", "16", "17", "18", "19", "20", "21"};
+  return {};
+}
+
+std::vector<std::string> present_sequences(const std::string& root) {
+  std::vector<std::string> out;
+  const fs::path dir = fs::path(root) / "sequences";
+  if (fs::is_directory(dir))
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.is_directory()) out.push_back(e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : " ") + x;
+  return s.empty() ? "none" : s;
+}
+
+std::string fmt(double v, int decimals = 2) {
+  if (std::isnan(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
+std::string pad(const std::string& s, size_t w, bool right = true) {
+  if (s.size() >= w) return s;
+  return right ? std::string(w - s.size(), ' ') + s : s + std::string(w - s.size(), ' ');
+}
+
+}  // namespace
+
+SelectedScans select_scans(const EvalData& d) {
+  data::DatasetSpec spec = d.spec;
+  if (spec.cameras.empty()) spec.cameras = {"none"};
+  spec.load_images = false;
+  spec.load_labels = true;
+  const bool named_split = d.split == "train" || d.split == "val" || d.split == "test";
+  if (!named_split && d.split != "all" && !is_split_file(d.split))
+    throw std::invalid_argument("--split: '" + d.split + "' is none of all, train, val, test or a split file (*.txt)");
+  SelectedScans sel;
+  sel.dataset = data::open_dataset(spec);
+  if (named_split) {
+    if (sel.dataset->layout() != "kitti")
+      throw std::runtime_error(spec.root + ": --split " + d.split +
+                               " is defined for the SemanticKITTI layout only (nuScenes scene lists are not built "
+                               "in); use --split all on the version folder you want or a split file of sample tokens");
+    const std::vector<std::string> present = present_sequences(spec.root);
+    std::vector<std::string> wanted;
+    for (const auto& s : kitti_split_sequences(d.split))
+      if (std::find(present.begin(), present.end(), s) != present.end() &&
+          (d.spec.sequences.empty() || std::find(d.spec.sequences.begin(), d.spec.sequences.end(), s) != d.spec.sequences.end()))
+        wanted.push_back(s);
+    if (wanted.empty())
+      throw std::runtime_error(spec.root + ": --split " + d.split + " needs sequence(s) " +
+                               join(kitti_split_sequences(d.split)) + "; present: " + join(present) +
+                               " (use --split all or --sequences)");
+    spec.sequences = wanted;
+    sel.dataset = data::open_dataset(spec);
+  }
+  std::vector<std::string> ids = sel.dataset->ids();
+  if (is_split_file(d.split)) {
+    std::unordered_map<std::string, size_t> row;
+    for (size_t i = 0; i < ids.size(); ++i) row.emplace(ids[i], i);
+    for (const auto& id : data::read_split_file(d.split)) {
+      auto it = row.find(id);
+      if (it == row.end()) throw std::runtime_error(d.split + ": scan '" + id + "' is not in the dataset at " + spec.root);
+      sel.rows.push_back(it->second);
+    }
+  } else {
+    for (size_t i = 0; i < ids.size(); ++i) sel.rows.push_back(i);
+  }
+  if (d.max_scans > 0 && static_cast<int64_t>(sel.rows.size()) > d.max_scans) sel.rows.resize(static_cast<size_t>(d.max_scans));
+  if (sel.rows.empty()) throw std::runtime_error(spec.root + ": no scans selected (split " + d.split + ")");
+  return sel;
+}
+
+EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
+                              const std::function<void(const EvalProgress&)>& progress) {
+  const auto t0 = Clock::now();
+  SelectedScans sel = select_scans(d);
+  const data::LabelMap& lm = sel.dataset->label_map();
+  const int64_t C = model.num_classes;
+  if (lm.num_classes() != C)
+    throw std::runtime_error(d.spec.root + ": the dataset's label map '" + lm.name + "' has " +
+                             std::to_string(lm.num_classes()) + " classes but the checkpoint " + model.path +
+                             " predicts " + std::to_string(C) + " (pass --label-map of the training data)");
+  EvalResult r;
+  r.confusion = metrics::ConfusionMatrix(C);
+  r.class_names = lm.class_names;
+  r.dataset = d.spec.root;
+  r.split = d.split;
+  const int64_t total = static_cast<int64_t>(sel.rows.size());
+  for (size_t k = 0; k < sel.rows.size(); ++k) {
+    data::Scan scan = sel.dataset->get(sel.rows[k]);
+    if (!scan.has_labels())
+      throw std::runtime_error(scan.source + ": no labels for this scan; eval needs ground truth (use infer)");
+    scan.cameras.clear();
+    data::validate_scan(scan, C);
+    const data::Batch batch = data::collate({scan});
+    const auto tf = Clock::now();
+    const at::Tensor logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    r.forward_seconds += seconds_since(tf);
+    if (logits.dim() != 2 || logits.size(0) != batch.num_points() || logits.size(1) != C)
+      throw std::runtime_error(scan.source + ": the model gave logits of shape " + std::to_string(logits.size(0)) +
+                               " x " + std::to_string(logits.dim() > 1 ? logits.size(1) : 0) + " for " +
+                               std::to_string(batch.num_points()) + " points and " + std::to_string(C) + " classes");
+    r.confusion.update(logits.argmax(1), batch.labels);
+    ++r.scans;
+    if (progress) progress(EvalProgress{r.scans, total, scan.id});
+  }
+  r.seconds = seconds_since(t0);
+  return r;
+}
+
+nlohmann::json EvalResult::to_json() const {
+  nlohmann::json j;
+  const int64_t C = confusion.num_classes();
+  const auto iou = confusion.iou();
+  nlohmann::json per = nlohmann::json::object(), rows = nlohmann::json::array(), matrix = nlohmann::json::array();
+  for (int64_t c = 0; c < C; ++c) {
+    const std::string name = c < static_cast<int64_t>(class_names.size()) ? class_names[c] : std::to_string(c);
+    const nlohmann::json v = std::isnan(iou[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * iou[c]);
+    per[name] = v;
+    int64_t fp = 0, fn = 0, points = 0;
+    nlohmann::json row = nlohmann::json::array();
+    for (int64_t o = 0; o < C; ++o) {
+      row.push_back(confusion.count(c, o));
+      points += confusion.count(c, o);
+      if (o != c) fn += confusion.count(c, o), fp += confusion.count(o, c);
+    }
+    matrix.push_back(row);
+    rows.push_back({{"class", name}, {"iou", v}, {"tp", confusion.count(c, c)}, {"fp", fp}, {"fn", fn}, {"points", points}});
+  }
+  j["dataset"] = dataset;
+  j["split"] = split;
+  j["miou"] = 100.0 * confusion.miou();
+  j["accuracy"] = 100.0 * confusion.accuracy();
+  j["iou"] = per;
+  j["classes"] = class_names;
+  j["per_class"] = rows;
+  j["confusion"] = matrix;
+  j["scans"] = scans;
+  j["points"] = confusion.total();
+  j["seconds"] = seconds;
+  j["forward_seconds"] = forward_seconds;
+  j["scans_per_second"] = seconds > 0 ? static_cast<double>(scans) / seconds : 0.0;
+  return j;
+}
+
+std::string format_eval_table(const EvalResult& r, bool confusion) {
+  const nlohmann::json j = r.to_json();
+  size_t w = 5;
+  for (const auto& n : r.class_names) w = std::max(w, n.size());
+  std::ostringstream os;
+  os << pad("class", w, false) << "  " << pad("IoU %", 7) << "  " << pad("TP", 10) << "  " << pad("FP", 10) << "  "
+     << pad("FN", 10) << "  " << pad("points", 10) << "\n";
+  os << std::string(w + 2 + 7 + 4 * 12, '-') << "\n";
+  for (const auto& row : j["per_class"]) {
+    const double iou = row["iou"].is_null() ? std::nan("") : row["iou"].get<double>();
+    os << pad(row["class"].get<std::string>(), w, false) << "  " << pad(fmt(iou), 7) << "  "
+       << pad(std::to_string(row["tp"].get<int64_t>()), 10) << "  " << pad(std::to_string(row["fp"].get<int64_t>()), 10)
+       << "  " << pad(std::to_string(row["fn"].get<int64_t>()), 10) << "  "
+       << pad(std::to_string(row["points"].get<int64_t>()), 10) << "\n";
+  }
+  os << std::string(w + 2 + 7 + 4 * 12, '-') << "\n";
+  os << pad("mIoU", w, false) << "  " << pad(fmt(j["miou"].get<double>()), 7) << "\n";
+  os << pad("accuracy", w, false) << "  " << pad(fmt(j["accuracy"].get<double>()), 7) << "\n";
+  os << r.scans << " scans, " << r.confusion.total() << " labelled points, " << fmt(r.seconds, 1) << " s ("
+     << fmt(j["scans_per_second"].get<double>(), 2) << " scans/s)\n";
+  if (confusion) {
+    const int64_t C = r.confusion.num_classes();
+    os << "\nconfusion matrix (rows: ground truth, columns: prediction, in class order)\n";
+    for (int64_t t = 0; t < C; ++t) {
+      os << pad(t < static_cast<int64_t>(r.class_names.size()) ? r.class_names[t] : std::to_string(t), w, false);
+      for (int64_t p = 0; p < C; ++p) os << " " << pad(std::to_string(r.confusion.count(t, p)), 8);
+      os << "\n";
+    }
+  }
+  return os.str();
+}
+
+nlohmann::json RobustnessRun::to_json() const {
+  nlohmann::json j;
+  j["clean"] = clean.to_json();
+  nlohmann::json sets_j = nlohmann::json::array();
+  for (const auto& s : sets) {
+    nlohmann::json e = s.result.to_json();
+    e.erase("confusion");  // 24 matrices drown the file; per-class IoU and counts stay
+    e["corruption"] = s.corruption;
+    e["severity"] = s.severity;
+    sets_j.push_back(e);
+  }
+  j["sets"] = sets_j;
+  j["robustness"] = nlohmann::json::parse(metrics::robustness_to_json(report));
+  return j;
+}
+
+RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::string& dir, EvalData clean,
+                                  const std::string& baseline_name,
+                                  const std::function<void(const std::string&, const EvalProgress&)>& progress) {
+  const fs::path manifest_path = fs::path(dir) / "corruptions.json";
+  if (!fs::exists(manifest_path))
+    throw std::runtime_error(manifest_path.string() + ": not found; --robustness needs the folder `limoe_train corrupt` wrote");
+  nlohmann::json m;
+  try {
+    m = nlohmann::json::parse(io::read_file(manifest_path.string()));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(manifest_path.string() + ": invalid JSON: " + e.what());
+  }
+  if (!m.is_object() || !m.contains("settings") || !m["settings"].is_array())
+    throw std::runtime_error(manifest_path.string() + ": expected an object with a \"settings\" list");
+  const std::string benchmark = m.value("benchmark", std::string("semantickitti-c"));
+  const std::string layout = m.value("layout", std::string("kitti"));
+  std::string label_map = m.value("label_map", std::string());
+  const std::string label_map_path = m.value("label_map_path", std::string());
+  if (!label_map_path.empty() && fs::exists(label_map_path)) label_map = label_map_path;
+
+  RobustnessRun run;
+  std::map<std::string, std::map<std::string, double>> miou;  // corruption -> severity -> mIoU %
+  std::vector<std::string> order;
+  std::vector<std::string> clean_sequences;
+  for (const auto& s : m["settings"]) {
+    if (!s.is_object() || !s.contains("corruption") || !s.contains("severity"))
+      throw std::runtime_error(manifest_path.string() + ": a setting without \"corruption\" / \"severity\"");
+    RobustnessSet set;
+    set.corruption = s["corruption"].get<std::string>();
+    set.severity = s["severity"].get<std::string>();
+    // The folder as the writer names it, relative to where the manifest is now (the tree may
+    // have moved since it was written).
+    set.root = (fs::path(dir) / set.corruption / set.severity).string();
+    if (!fs::is_directory(set.root)) continue;
+    EvalData d;
+    d.spec.root = set.root;
+    d.spec.layout = layout == "nuscenes" ? "nuscenes" : "kitti";
+    d.spec.label_map = label_map;
+    d.spec.version = m.value("version", std::string());
+    d.max_scans = clean.max_scans;
+    if (clean_sequences.empty() && d.spec.layout == "kitti") clean_sequences = present_sequences(set.root);
+    const std::string name = set.corruption + "/" + set.severity;
+    set.result = evaluate_segmentor(model, d, [&](const EvalProgress& p) {
+      if (progress) progress(name, p);
+    });
+    miou[set.corruption][set.severity] = 100.0 * set.result.confusion.miou();
+    if (std::find(order.begin(), order.end(), set.corruption) == order.end()) order.push_back(set.corruption);
+    run.sets.push_back(std::move(set));
+  }
+  if (run.sets.empty())
+    throw std::runtime_error(manifest_path.string() + ": none of its " + std::to_string(m["settings"].size()) +
+                             " settings exists under " + dir);
+
+  if (clean.spec.root.empty()) {
+    clean.spec.root = m.value("input_root", std::string());
+    if (clean.spec.root.empty()) throw std::runtime_error(manifest_path.string() + ": no input_root; pass the clean set with --data");
+    clean.spec.layout = layout == "nuscenes" ? "nuscenes" : "kitti";
+    if (clean.spec.label_map.empty()) clean.spec.label_map = label_map;
+    if (clean.spec.layout == "kitti") {
+      clean.spec.label_dir = m.value("label_dir", clean.spec.label_dir);
+      if (clean.spec.sequences.empty()) clean.spec.sequences = clean_sequences;
+    } else {
+      clean.spec.version = m.value("version", std::string());
+    }
+  }
+  run.clean = evaluate_segmentor(model, clean, [&](const EvalProgress& p) {
+    if (progress) progress("clean", p);
+  });
+
+  std::map<std::string, std::vector<double>> per;
+  for (const auto& [name, by_sev] : miou) {
+    std::vector<double> v;
+    for (const char* sev : {"light", "moderate", "heavy"})
+      if (by_sev.count(sev)) v.push_back(by_sev.at(sev));
+    if (v.size() == 3) {
+      per[name] = v;
+    } else {
+      // Some severities only: their mean stands for the average (CE/RR then use averages).
+      double sum = 0;
+      for (double x : v) sum += x;
+      per[name] = {sum / static_cast<double>(v.size())};
+    }
+  }
+  const std::string base_path = metrics::find_robustness_baseline(
+      baseline_name.empty() ? metrics::default_robustness_baseline(benchmark) : baseline_name);
+  const metrics::RobustnessBaseline base = metrics::load_robustness_baseline(base_path);
+  run.report = metrics::compute_robustness(per, 100.0 * run.clean.confusion.miou(), base);
+  return run;
+}
+
+}  // namespace limoe::stages

@@ -1,0 +1,179 @@
+// Inference over scan files or a dataset: forward, argmax, .label / PLY / BEV outputs.
+#include "stages/eval/predict.h"
+
+#include <ATen/ATen.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <stdexcept>
+
+#include "limoe/data/image_io.h"
+#include "limoe/data/kitti_reader.h"
+#include "limoe/data/nuscenes_reader.h"
+#include "limoe/data/point_file.h"
+#include "limoe/io/prediction_files.h"
+#include "limoe/viz/palette.h"
+
+namespace limoe::stages {
+namespace {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+bool is_scan_file(const fs::path& p) { return ends_with(p.filename().string(), ".bin"); }
+
+// "x.pcd.bin" -> "x", "000001.bin" -> "000001".
+std::string scan_stem(const fs::path& p) {
+  std::string name = p.filename().string();
+  for (const char* ext : {".pcd.bin", ".bin"})
+    if (ends_with(name, ext)) return name.substr(0, name.size() - std::string(ext).size());
+  return name;
+}
+
+bool is_dataset_root(const fs::path& p) {
+  if (!fs::is_directory(p)) return false;
+  if (fs::is_directory(p / "sequences")) return true;
+  for (const auto& e : fs::directory_iterator(p))
+    if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) return true;
+  return false;
+}
+
+// One scan to predict: how to read it and where its outputs go (relative to the output root).
+struct Item {
+  std::string id;
+  std::string out_stem;
+  std::function<data::Scan()> read;
+};
+
+}  // namespace
+
+InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
+                           const std::function<void(const EvalProgress&)>& progress) {
+  const auto t0 = Clock::now();
+  if (o.input.empty()) throw std::invalid_argument("infer: --input is empty");
+  if (o.output.empty()) throw std::invalid_argument("infer: --out is empty");
+  const fs::path input(o.input);
+  if (!fs::exists(input)) throw std::runtime_error(o.input + ": input scan file or folder not found");
+
+  std::shared_ptr<const data::LabelMap> labels = model.label_map;
+  if (!o.label_map.empty()) labels = std::make_shared<const data::LabelMap>(data::LabelMap::load(o.label_map));
+  if (!labels)
+    throw std::runtime_error(model.path + ": the checkpoint's label map is unknown (its training data moved); pass "
+                             "--label-map to write raw ids");
+  if (labels->num_classes() != model.num_classes)
+    throw std::runtime_error("label map '" + labels->name + "' (" + labels->path + ") has " +
+                             std::to_string(labels->num_classes()) + " classes but the checkpoint " + model.path +
+                             " predicts " + std::to_string(model.num_classes));
+  const std::vector<int64_t> inverse = io::inverse_label_map(*labels);
+  const std::vector<viz::Rgb> palette = viz::class_palette(*labels);
+  const int64_t C = model.num_classes;
+
+  std::vector<Item> items;
+  std::shared_ptr<data::Dataset> dataset;
+  if (is_dataset_root(input)) {
+    data::DatasetSpec spec;
+    spec.root = o.input;
+    spec.label_map = o.label_map.empty() ? labels->path : o.label_map;
+    if (spec.label_map.empty()) spec.label_map = labels->name;
+    spec.label_dir = o.label_dir;
+    spec.sequences = o.sequences;
+    spec.cameras = {"none"};
+    spec.load_images = false;
+    try {
+      dataset = data::open_dataset(spec);
+    } catch (const std::exception&) {
+      // No ground truth (e.g. the test split): predict without error maps.
+      spec.load_labels = false;
+      dataset = data::open_dataset(spec);
+    }
+    if (dataset->label_map().num_classes() != C)
+      throw std::runtime_error(o.input + ": the dataset's label map has " + std::to_string(dataset->label_map().num_classes()) +
+                               " classes, the checkpoint " + model.path + " predicts " + std::to_string(C));
+    const bool kitti = dataset->layout() == "kitti";
+    for (size_t i = 0; i < dataset->size(); ++i) {
+      const std::string id = dataset->id(i);
+      std::string stem;
+      if (kitti) {
+        const size_t slash = id.find('/');
+        stem = (fs::path("sequences") / id.substr(0, slash) / "predictions" / id.substr(slash + 1)).string();
+      }
+      items.push_back({id, stem, [dataset, i] { return dataset->get(i); }});
+    }
+  } else {
+    std::vector<fs::path> files;
+    if (fs::is_directory(input)) {
+      for (const auto& e : fs::directory_iterator(input))
+        if (e.is_regular_file() && is_scan_file(e.path())) files.push_back(e.path());
+      std::sort(files.begin(), files.end());
+      if (files.empty()) throw std::runtime_error(o.input + ": no *.bin / *.pcd.bin scan files in this folder");
+    } else {
+      if (!is_scan_file(input)) throw std::runtime_error(o.input + ": not a scan file (*.bin or *.pcd.bin)");
+      files.push_back(input);
+    }
+    for (const auto& f : files) {
+      const bool nuscenes = ends_with(f.filename().string(), ".pcd.bin");
+      items.push_back({scan_stem(f), scan_stem(f), [f, nuscenes, labels] {
+                         data::Scan s = nuscenes ? data::read_nuscenes_pcd_bin(f.string()) : data::read_kitti_scan(f.string());
+                         s.id = scan_stem(f);
+                         for (const fs::path& l : {f.parent_path() / (scan_stem(f) + ".label"),
+                                                   f.parent_path().parent_path() / "labels" / (scan_stem(f) + ".label")})
+                           if (!nuscenes && fs::exists(l)) {
+                             s.labels = labels->map(data::read_semantic_kitti_labels(l.string(), s.num_points()), l.string());
+                             break;
+                           }
+                         return s;
+                       }});
+    }
+  }
+  if (o.max_scans > 0 && static_cast<int64_t>(items.size()) > o.max_scans) items.resize(static_cast<size_t>(o.max_scans));
+
+  InferSummary sum;
+  const fs::path out(o.output);
+  fs::create_directories(out);
+  for (size_t k = 0; k < items.size(); ++k) {
+    Item& it = items[k];
+    data::Scan scan = it.read();
+    scan.cameras.clear();
+    data::validate_scan(scan, C);
+    if (it.out_stem.empty()) it.out_stem = scan_stem(fs::path(scan.source));
+    const data::Batch batch = data::collate({scan});
+    const auto tf = Clock::now();
+    const at::Tensor logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    sum.forward_seconds += std::chrono::duration<double>(Clock::now() - tf).count();
+    if (logits.dim() != 2 || logits.size(0) != scan.num_points())
+      throw std::runtime_error(scan.source + ": the model gave " + std::to_string(logits.size(0)) + " rows for " +
+                               std::to_string(scan.num_points()) + " points");
+    const at::Tensor pred = logits.argmax(1);
+    InferredScan r;
+    r.id = it.id;
+    r.points = scan.num_points();
+    r.has_labels = scan.has_labels();
+    const std::string base = (out / it.out_stem).string();
+    r.label_file = base + ".label";
+    io::write_kitti_label_file(r.label_file, pred, inverse);
+    const at::Tensor colours = (o.ply || o.bev) ? viz::colourize(pred, palette) : at::Tensor();
+    if (o.ply) {
+      r.ply_file = base + ".ply";
+      io::write_ply(r.ply_file, scan.points, colours);
+    }
+    if (o.bev) {
+      r.bev_file = base + "_pred.png";
+      data::write_image_png(r.bev_file, viz::render_bev(scan.points, colours, o.bev_options));
+      if (scan.has_labels()) {
+        r.error_file = base + "_error.png";
+        data::write_image_png(r.error_file, viz::render_bev(scan.points, viz::error_colours(pred, scan.labels, C), o.bev_options));
+      }
+    }
+    sum.points += r.points;
+    sum.scans.push_back(r);
+    if (progress) progress(EvalProgress{static_cast<int64_t>(k + 1), static_cast<int64_t>(items.size()), it.id});
+  }
+  sum.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return sum;
+}
+
+}  // namespace limoe::stages
