@@ -58,6 +58,14 @@ list(APPEND LIMOE_STAGES_SOURCES
   eval/predict.cc
 )
 
+# --- export ---
+list(APPEND LIMOE_STAGES_SOURCES
+  export/script_writer.cc
+  export/script_nets.cc
+  export/export_model.cc
+  export/export_checkpoint.cc
+)
+
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
 target_include_directories(limoe_stages PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

@@ -6,6 +6,7 @@ add_executable(limoe_train
   command_data.cc
   command_eval.cc
   command_demo.cc
+  command_export.cc
   command_info.cc
   command_models.cc
   command_pretrain.cc

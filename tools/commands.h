@@ -24,6 +24,7 @@ void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench da
 void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo
 void register_corrupt_commands(CLI::App& app, GlobalOptions& global); // corrupt
 void register_eval_commands(CLI::App& app, GlobalOptions& global);    // eval, infer
+void register_export_command(CLI::App& app, GlobalOptions& global);    // export
 void register_pretrain_commands(CLI::App& app, GlobalOptions& global);  // pretrain, pretrain-2d
 void register_probe_commands(CLI::App& app, GlobalOptions& global);     // probe, finetune
 void register_mixture_commands(CLI::App& app, GlobalOptions& global);   // cml, sms, analyze

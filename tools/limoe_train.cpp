@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   limoe::tools::register_bench_commands(app, global);
   limoe::tools::register_corrupt_commands(app, global);
   limoe::tools::register_eval_commands(app, global);
+  limoe::tools::register_export_command(app, global);
   limoe::tools::register_pretrain_commands(app, global);
   limoe::tools::register_probe_commands(app, global);
   limoe::tools::register_mixture_commands(app, global);

@@ -11,3 +11,9 @@ set(LIMOE_TEST_PYTHON "${_limoe_python}" CACHE FILEPATH "Python with torch for t
 add_test(NAME python.ops
   COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_ops.py $<TARGET_FILE:limoe_ops>)
 set_tests_properties(python.ops PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+# --- export: the exported models from Python (fixture written by tests/export) ---
+add_test(NAME python.export
+  COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py $<TARGET_FILE:limoe_ops>
+    ${PROJECT_BINARY_DIR}/tests/export/fixture)
+set_tests_properties(python.export PROPERTIES FIXTURES_REQUIRED limoe_export TIMEOUT 120
+  ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")

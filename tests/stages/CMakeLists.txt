@@ -41,6 +41,12 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_eval_runner.cc
 )
 
+# --- export ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_export.cc
+  test_export_checkpoint.cc
+)
+
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
 target_link_libraries(stages_tests PRIVATE limoe_stages)
 limoe_use_torch_pch(stages_tests)

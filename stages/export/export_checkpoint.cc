@@ -1,0 +1,36 @@
+// export_model: checkpoint -> load_segmentor (stages/eval/segmentor.h) -> scripted module -> file.
+#include <torch/torch.h>
+
+#include <stdexcept>
+
+#include "stages/eval/segmentor.h"
+#include "stages/export/export_model.h"
+#include "stages/probe/segmentation_task.h"
+#include "stages/sms/sms_task.h"
+
+namespace limoe::stages {
+
+nlohmann::json export_model(const std::string& checkpoint, const std::string& out_path) {
+  LoadedSegmentor seg = load_segmentor(checkpoint);
+  ExportInfo info;
+  info.stage = seg.stage;
+  info.source = seg.path.empty() ? checkpoint : seg.path;
+  info.config = seg.config;
+  info.class_names = seg.class_names;
+  torch::jit::Module m;
+  try {
+    if (auto sms = std::dynamic_pointer_cast<SmsModelImpl>(seg.model)) {
+      m = script_sms_model(*sms, info);
+    } else if (auto single = std::dynamic_pointer_cast<SegmentationModelImpl>(seg.model)) {
+      m = script_segmentation_model(*single, info);
+    } else {
+      throw std::runtime_error("the loaded model is neither a segmentation model nor an SMS model");
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(info.source + ": " + e.what());
+  }
+  save_exported(m, out_path);
+  return export_metadata(m);
+}
+
+}  // namespace limoe::stages

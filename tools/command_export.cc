@@ -1,0 +1,42 @@
+// `limoe_train export`: a probe / finetune / sms checkpoint -> a TorchScript file whose
+// forward(points [N, 4] float32) gives [N, C] logits (stages/export/export_model.h).
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "stages/export/export_model.h"
+#include "tools/commands.h"
+
+namespace limoe::tools {
+
+void register_export_command(CLI::App& app, GlobalOptions& global) {
+  struct Args {
+    std::string checkpoint;
+    std::string out;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* e = app.add_subcommand(
+      "export",
+      "Export a probe / finetune / sms checkpoint as TorchScript: forward(points [N, 4] float32) -> logits "
+      "[N, C]; load it with torch::jit::load (C++) or torch.jit.load (Python) after loading liblimoe_ops");
+  e->add_option("--checkpoint", args->checkpoint, "Checkpoint file or work folder (its checkpoints/last.ckpt)")
+      ->required();
+  e->add_option("--out", args->out, "Output TorchScript file (written atomically)")->required();
+  e->callback([args, &global] {
+    global.action = [args] {
+      if (!std::filesystem::exists(args->checkpoint))
+        throw std::runtime_error(args->checkpoint + ": no such checkpoint file or folder");
+      const auto t0 = std::chrono::steady_clock::now();
+      const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::string nets;
+      for (const auto& n : meta["nets"]) nets += (nets.empty() ? "" : " + ") + n["type"].get<std::string>();
+      std::cout << "exported " << meta["stage"].get<std::string>() << " model (" << nets << ", "
+                << meta["num_classes"].get<int64_t>() << " classes) from " << meta["source"].get<std::string>()
+                << " to " << args->out << " in " << s << " s\n";
+    };
+  });
+}
+
+}  // namespace limoe::tools
