@@ -65,6 +65,7 @@ limoe_tool_test(eval_train ok "miou" probe --config ${PROJECT_SOURCE_DIR}/config
 set_tests_properties(tool.eval_train PROPERTIES DEPENDS tool.eval_generate)
 limoe_tool_test(eval_probe ok "mIoU" eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/eval.json --confusion -q)
 add_test(NAME tool.eval_json COMMAND grep -q "\"per_class\"" ${EVD}/eval.json)
+limoe_tool_test(eval_default_data ok "from the checkpoint's config" eval --checkpoint ${EVD}/probe -q)
 limoe_tool_test(eval_missing_checkpoint fail "no/such.ckpt" eval --checkpoint ${EVD}/no/such.ckpt --data ${EVD}/data)
 limoe_tool_test(eval_wrong_classes fail "19 classes" eval --checkpoint ${EVD}/probe --data ${FX}/squeezesegv3/sample_data
   --label-dir velodyne -q)
@@ -80,7 +81,7 @@ limoe_tool_test(eval_generate_nuscenes ok "nuscenes layout" generate --out ${EVD
 limoe_tool_test(eval_corrupt_nuscenes ok "beam_missing/light" corrupt --input ${EVD}/nus --output ${EVD}/nus_c
   --corruptions beam_missing --severities light)
 limoe_tool_test(eval_read_nuscenes_c ok "\"scans\": 2" inspect ${EVD}/nus_c/beam_missing/light --cameras none --json)
-set_tests_properties(tool.eval_probe tool.eval_wrong_classes tool.eval_bad_split tool.eval_corrupt tool.infer_folder
+set_tests_properties(tool.eval_probe tool.eval_default_data tool.eval_wrong_classes tool.eval_bad_split tool.eval_corrupt tool.infer_folder
   tool.infer_missing PROPERTIES DEPENDS tool.eval_train)
 set_tests_properties(tool.eval_json PROPERTIES DEPENDS tool.eval_probe)
 set_tests_properties(tool.eval_robustness PROPERTIES DEPENDS tool.eval_corrupt)
