@@ -14,6 +14,7 @@
 
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
+#include "limoe/io/openmp_wait.h"
 #include "limoe/io/runtime.h"
 
 namespace bb = limoe::backbones;
@@ -74,6 +75,7 @@ struct Scan {
 }  // namespace
 
 int main(int argc, char** argv) {
+  limoe::io::ensure_passive_openmp_wait(argv);
   int threads = 2, reps = 3;
   std::string only;
   fs::path fixtures = LIMOE_FIXTURES_DIR;

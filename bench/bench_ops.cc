@@ -26,6 +26,7 @@
 #include "ops/cpu/tile_gemm.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/kernel_map.h"
+#include "limoe/io/openmp_wait.h"
 #include "ops/version.h"
 #include "ops/voxelize.h"
 
@@ -280,6 +281,7 @@ Options parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  limoe::io::ensure_passive_openmp_wait(argv);
   try {
     const Options opt = parse(argc, argv);
     at::manual_seed(0);

@@ -55,7 +55,8 @@ std::string runtime_summary() {
   os << "libtorch " << TORCH_VERSION << "\n";
   os << "blas " << (blas_is_openblas() ? "OpenBLAS" : "reference (SLOW)") << " (" << blas_library_path()
      << ")\n";
-  os << "threads aten=" << at::get_num_threads() << "\n";
+  const char* wait = std::getenv("OMP_WAIT_POLICY");
+  os << "threads aten=" << at::get_num_threads() << " openmp wait policy " << (wait ? wait : "default (spin)") << "\n";
   return os.str();
 }
 
