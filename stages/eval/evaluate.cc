@@ -127,6 +127,8 @@ EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
   r.class_names = lm.class_names;
   r.dataset = d.spec.root;
   r.split = d.split;
+  if (model.all_logits)
+    for (const auto& n : model.net_names) r.nets.emplace_back(n, metrics::ConfusionMatrix(C));
   const int64_t total = static_cast<int64_t>(sel.rows.size());
   for (size_t k = 0; k < sel.rows.size(); ++k) {
     data::Scan scan = sel.dataset->get(sel.rows[k]);
@@ -136,7 +138,17 @@ EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
     data::validate_scan(scan, C);
     const data::Batch batch = data::collate({scan});
     const auto tf = Clock::now();
-    const at::Tensor logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    at::Tensor logits;
+    if (model.all_logits) {
+      const std::vector<at::Tensor> all = model.all_logits(backbones::BackboneInput::from_batch(batch));
+      if (all.size() != r.nets.size() + 1)
+        throw std::runtime_error(model.path + ": the sms model gave " + std::to_string(all.size()) + " logit tensors for " +
+                                 std::to_string(r.nets.size()) + " nets");
+      for (size_t n = 0; n < r.nets.size(); ++n) r.nets[n].second.update(all[n].argmax(1), batch.labels);
+      logits = all.back();
+    } else {
+      logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    }
     r.forward_seconds += seconds_since(tf);
     if (logits.dim() != 2 || logits.size(0) != batch.num_points() || logits.size(1) != C)
       throw std::runtime_error(scan.source + ": the model gave logits of shape " + std::to_string(logits.size(0)) +
@@ -182,6 +194,18 @@ nlohmann::json EvalResult::to_json() const {
   j["seconds"] = seconds;
   j["forward_seconds"] = forward_seconds;
   j["scans_per_second"] = seconds > 0 ? static_cast<double>(scans) / seconds : 0.0;
+  if (!nets.empty()) {
+    nlohmann::json by_net = nlohmann::json::object();
+    for (const auto& [name, cm] : nets) {
+      nlohmann::json n_iou = nlohmann::json::object();
+      const auto v = cm.iou();
+      for (int64_t c = 0; c < C; ++c)
+        n_iou[c < static_cast<int64_t>(class_names.size()) ? class_names[c] : std::to_string(c)] =
+            std::isnan(v[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * v[c]);
+      by_net[name] = {{"miou", 100.0 * cm.miou()}, {"accuracy", 100.0 * cm.accuracy()}, {"iou", n_iou}};
+    }
+    j["nets"] = by_net;
+  }
   return j;
 }
 
@@ -203,6 +227,8 @@ std::string format_eval_table(const EvalResult& r, bool confusion) {
   os << std::string(w + 2 + 7 + 4 * 12, '-') << "\n";
   os << pad("mIoU", w, false) << "  " << pad(fmt(j["miou"].get<double>()), 7) << "\n";
   os << pad("accuracy", w, false) << "  " << pad(fmt(j["accuracy"].get<double>()), 7) << "\n";
+  for (const auto& [name, cm] : r.nets)
+    os << pad("net " + name, w, false) << "  " << pad(fmt(100.0 * cm.miou()), 7) << "  (mIoU of its own logits)\n";
   os << r.scans << " scans, " << r.confusion.total() << " labelled points, " << fmt(r.seconds, 1) << " s ("
      << fmt(j["scans_per_second"].get<double>(), 2) << " scans/s)\n";
   if (confusion) {

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "limoe/data/dataset.h"
@@ -36,6 +37,8 @@ struct EvalProgress {
 struct EvalResult {
   metrics::ConfusionMatrix confusion{1};
   std::vector<std::string> class_names;
+  // sms checkpoints: each net's own predictions (its point logits' argmax), in gate order.
+  std::vector<std::pair<std::string, metrics::ConfusionMatrix>> nets;
   std::string dataset;     // root
   std::string split;
   int64_t scans = 0;
@@ -44,7 +47,8 @@ struct EvalResult {
 
   // {"miou", "accuracy" (percent), "iou": {class: percent | null}, "classes": [...],
   //  "per_class": [{"class", "iou", "tp", "fp", "fn", "points"}], "confusion": [[...]] (rows =
-  //  ground truth, columns = prediction), "scans", "points", "seconds", "scans_per_second"}.
+  //  ground truth, columns = prediction), "scans", "points", "seconds", "scans_per_second"}; sms
+  //  also "nets": {name: {"miou", "accuracy", "iou"}}.
   nlohmann::json to_json() const;
 };
 

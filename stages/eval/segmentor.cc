@@ -158,17 +158,19 @@ LoadedSegmentor load_segmentor(const std::string& checkpoint_path) {
     load_module_state(*model, ckpt.model, path);
     model->eval();
     s.model = model;
-    s.logits = [model](const backbones::BackboneInput& in) {
+    s.all_logits = [model](const backbones::BackboneInput& in) {
       torch::NoGradGuard no_grad;
       model->eval();  // eval mode: the MoE draws no noise (unless the config asked for noise_in_eval)
-      std::vector<at::Tensor> per_net;
+      std::vector<at::Tensor> out;
       for (auto& net : model->nets) {
-        backbones::BackboneOutput out = net->forward(in);
-        if (!out.logits.defined()) throw std::runtime_error("sms segmentor: a net gave no point logits");
-        per_net.push_back(out.logits);
+        backbones::BackboneOutput o = net->forward(in);
+        if (!o.logits.defined()) throw std::runtime_error("sms segmentor: a net gave no point logits");
+        out.push_back(o.logits);
       }
-      return model->moe->forward(per_net).fused;
+      out.push_back(model->moe->forward(out).fused);
+      return out;
     };
+    s.logits = [all = s.all_logits](const backbones::BackboneInput& in) { return all(in).back(); };
   } else {
     const SegmentationMode mode = s.stage == "probe" ? SegmentationMode::kLinearProbe : SegmentationMode::kFinetune;
     SegmentationConfig cfg = SegmentationConfig::read(root, mode);

@@ -32,6 +32,9 @@ struct LoadedSegmentor {
   int64_t step = 0;                          // optimizer steps of the checkpoint
   // [P, C] float32 logits of a batch of scans (eval mode, no grad, MoE noise off).
   std::function<at::Tensor(const backbones::BackboneInput&)> logits;
+  // sms only (empty otherwise): each net's own point logits in net_names order, then the fused
+  // ones (the last equals logits()); one forward for all.
+  std::function<std::vector<at::Tensor>(const backbones::BackboneInput&)> all_logits;
 };
 
 // `checkpoint_path`: a checkpoint file or a work folder (its checkpoints/last.ckpt).

@@ -12,6 +12,7 @@
 
 #include "limoe/config/config.h"
 #include "stages/checkpoint.h"
+#include "stages/eval/evaluate.h"
 #include "stages/eval/segmentor.h"
 #include "stages/probe/segmentation_task.h"
 #include "stages/sms/sms_task.h"
@@ -140,6 +141,26 @@ TEST_CASE("load_segmentor: an SMS checkpoint gives the fused logits of the in-me
   CHECK(max_abs_diff(got, ref) == 0.0);
   // Eval mode: no noise, so two calls agree bitwise.
   CHECK(at::equal(got, s.logits(limoe::backbones::BackboneInput::from_batch(batch))));
+  // Per-net logits, then the fused ones.
+  REQUIRE(s.all_logits);
+  const auto all = s.all_logits(limoe::backbones::BackboneInput::from_batch(batch));
+  REQUIRE(all.size() == 3);
+  CHECK(at::equal(all[2], got));
+  const auto f = task.forward(*model, batch);
+  CHECK(max_abs_diff(all[0], f.point_logits[0]) == 0.0);
+  CHECK(max_abs_diff(all[1], f.point_logits[1]) == 0.0);
+  // The eval runner's fused and per-net counts equal the SMS stage's own evaluation of its val data.
+  limoe::stages::EvalData d;
+  d.spec = task.val_data()->config().spec;
+  d.max_scans = task.val_data()->size();
+  const auto r = limoe::stages::evaluate_segmentor(s, d);
+  const auto e = task.evaluate(*model, *task.val_data());
+  CHECK(r.confusion.counts() == e.fused.counts());
+  REQUIRE(r.nets.size() == 2);
+  CHECK(r.nets[0].first == "range");
+  CHECK(r.nets[0].second.counts() == e.nets[0].counts());
+  CHECK(r.nets[1].second.counts() == e.nets[1].counts());
+  CHECK(r.to_json()["nets"].contains("voxel"));
 }
 
 TEST_CASE("load_segmentor: missing, truncated, corrupt and non-segmentor checkpoints name the file",
