@@ -126,6 +126,25 @@ void check_single_view(const nlohmann::json& backbone, int64_t num_classes, uint
   };
   const double worst = compare_all(m, native, num_classes);
   WARN(backbone.value("type", std::string()) << ": max |exported - native| = " << worst);
+  // The comparison can fail: shift one BatchNorm statistic deep in the native backbone (the export
+  // keeps its copy) and the logits must now differ by more than the tolerance.
+  std::string last;
+  for (auto& b : model->backbone->named_buffers())
+    if (b.key().find("running_mean") != std::string::npos && b.key().find("decode_head") == std::string::npos)
+      last = b.key();  // FRNet's own decode head is not on the single-view path
+  REQUIRE(!last.empty());
+  {
+    torch::NoGradGuard no_grad;
+    model->backbone->named_buffers()[last].add_(1.0);
+  }
+  const at::Tensor pts = make_scan(5000, 13);
+  at::Tensor shifted;
+  {
+    torch::NoGradGuard no_grad;
+    shifted = native(input_of(pts));
+  }
+  INFO("shifted " << last);
+  CHECK((run(m, pts) - shifted).abs().max().item<double>() > 10 * kTol);
 }
 
 st::SmsConfig sms_config(const std::vector<std::pair<std::string, std::string>>& nets, const std::string& strategy) {
