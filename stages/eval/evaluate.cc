@@ -15,6 +15,9 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "limoe/corrupt/corruption_registry.h"
+#include "limoe/data/kitti_reader.h"
+#include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
 
@@ -65,6 +68,42 @@ std::string pad(const std::string& s, size_t w, bool right = true) {
   return right ? std::string(w - s.size(), ' ') + s : s + std::string(w - s.size(), ' ');
 }
 
+// The released SemanticKITTI-C layout (Robo3D): <root>/velodyne/NNNNNN.bin + labels/NNNNNN.label,
+// no sequences/ level. Robo3D writes the raw ids 21 (fog), 22 (snow), 23 (crosstalk) on corrupted
+// points (41-43 in nuScenes-C), which no label map knows; they read as ignore (FORMATS.md §3).
+class FlatKittiDataset : public data::Dataset {
+ public:
+  FlatKittiDataset(const std::string& root, const std::string& label_map) : root_(root) {
+    map_ = data::LabelMap::load(label_map.empty() ? "semantickitti" : label_map);
+    for (int64_t raw : {21, 22, 23, 41, 42, 43}) map_.raw_to_train.emplace(raw, map_.ignore_index());
+    for (const auto& e : fs::directory_iterator(fs::path(root) / "velodyne"))
+      if (e.is_regular_file() && e.path().extension() == ".bin") stems_.push_back(e.path().stem().string());
+    std::sort(stems_.begin(), stems_.end());
+    for (const auto& s : stems_)
+      if (!fs::exists(label_path(s))) throw std::runtime_error(label_path(s) + ": label file not found");
+  }
+  size_t size() const override { return stems_.size(); }
+  std::string id(size_t i) const override { return stems_.at(i); }
+  data::Scan get(size_t i) const override {
+    data::Scan s = data::read_kitti_scan((fs::path(root_) / "velodyne" / (stems_.at(i) + ".bin")).string());
+    s.id = stems_[i];
+    s.labels = map_.map(data::read_semantic_kitti_labels(label_path(stems_[i]), s.num_points()), label_path(stems_[i]));
+    return s;
+  }
+  const data::LabelMap& label_map() const override { return map_; }
+  std::string layout() const override { return "kitti-flat"; }
+
+ private:
+  std::string label_path(const std::string& stem) const { return (fs::path(root_) / "labels" / (stem + ".label")).string(); }
+  std::string root_;
+  data::LabelMap map_;
+  std::vector<std::string> stems_;
+};
+
+bool is_flat_kitti(const fs::path& root) {
+  return fs::is_directory(root / "velodyne") && !fs::is_directory(root / "sequences");
+}
+
 }  // namespace
 
 SelectedScans select_scans(const EvalData& d) {
@@ -76,7 +115,12 @@ SelectedScans select_scans(const EvalData& d) {
   if (!named_split && d.split != "all" && !is_split_file(d.split))
     throw std::invalid_argument("--split: '" + d.split + "' is none of all, train, val, test or a split file (*.txt)");
   SelectedScans sel;
-  sel.dataset = data::open_dataset(spec);
+  if (is_flat_kitti(spec.root)) {
+    if (named_split) throw std::runtime_error(spec.root + ": --split " + d.split + " needs sequences/; this folder has velodyne/ only");
+    sel.dataset = std::make_unique<FlatKittiDataset>(spec.root, spec.label_map);
+  } else {
+    sel.dataset = data::open_dataset(spec);
+  }
   if (named_split) {
     if (sel.dataset->layout() != "kitti")
       throw std::runtime_error(spec.root + ": --split " + d.split +
@@ -263,13 +307,27 @@ RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::strin
                                   const std::string& baseline_name,
                                   const std::function<void(const std::string&, const EvalProgress&)>& progress) {
   const fs::path manifest_path = fs::path(dir) / "corruptions.json";
-  if (!fs::exists(manifest_path))
-    throw std::runtime_error(manifest_path.string() + ": not found; --robustness needs the folder `limoe_train corrupt` wrote");
   nlohmann::json m;
-  try {
-    m = nlohmann::json::parse(io::read_file(manifest_path.string()));
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(manifest_path.string() + ": invalid JSON: " + e.what());
+  if (fs::exists(manifest_path)) {
+    try {
+      m = nlohmann::json::parse(io::read_file(manifest_path.string()));
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(manifest_path.string() + ": invalid JSON: " + e.what());
+    }
+  } else {
+    // A released Robo3D SemanticKITTI-C folder: <dir>/<corruption>/<severity>/{velodyne,labels}.
+    nlohmann::json settings = nlohmann::json::array();
+    for (const auto& c : corrupt::corruption_names())
+      for (const char* sev : {"light", "moderate", "heavy"})
+        if (fs::is_directory(fs::path(dir) / c / sev / "velodyne")) settings.push_back({{"corruption", c}, {"severity", sev}});
+    if (settings.empty())
+      throw std::runtime_error(manifest_path.string() + ": not found, and " + dir +
+                               " holds no <corruption>/<severity>/velodyne folders; --robustness needs the folder "
+                               "`limoe_train corrupt` wrote or a released SemanticKITTI-C");
+    if (clean.spec.root.empty())
+      throw std::runtime_error(dir + ": a folder without corruptions.json; pass the clean set with --data");
+    m = {{"benchmark", "semantickitti-c"}, {"layout", "kitti"}, {"settings", settings}};
+    if (!clean.spec.label_map.empty()) m["label_map"] = clean.spec.label_map;
   }
   if (!m.is_object() || !m.contains("settings") || !m["settings"].is_array())
     throw std::runtime_error(manifest_path.string() + ": expected an object with a \"settings\" list");
@@ -295,7 +353,7 @@ RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::strin
     if (!fs::is_directory(set.root)) continue;
     EvalData d;
     d.spec.root = set.root;
-    d.spec.layout = layout == "nuscenes" ? "nuscenes" : "kitti";
+    d.spec.layout = layout == "nuscenes" ? "nuscenes" : is_flat_kitti(set.root) ? "auto" : "kitti";
     d.spec.label_map = label_map;
     d.spec.version = m.value("version", std::string());
     d.max_scans = clean.max_scans;

@@ -203,6 +203,32 @@ TEST_CASE("evaluate_robustness: every corrupted set, the clean set, CE and RR fr
   for (const auto& c : mine.report.corruptions) CHECK(c.ce == Approx(100.0 * (100.0 - c.average) / 50.0));
   CHECK_THROWS_WITH(limoe::stages::evaluate_robustness(model, (out / "nothing").string(), clean, ""),
                     Catch::Contains("corruptions.json"));
+
+  // The released SemanticKITTI-C layout: <corruption>/<severity>/{velodyne,labels}, no manifest,
+  // Robo3D's raw id 23 on corrupted points (here: every ignored point) reads as ignore.
+  const fs::path released = limoe::test::scratch_dir("eval_robustness_released");
+  for (const auto& set : run.sets) {
+    const fs::path src = fs::path(set.root) / "sequences/00", dst = released / set.corruption / set.severity;
+    fs::create_directories(dst / "labels");
+    fs::copy(src / "velodyne", dst / "velodyne", fs::copy_options::recursive);
+    for (const auto& e : fs::directory_iterator(src / "labels")) {
+      std::string bytes = limoe::io::read_file(e.path().string());
+      auto* v = reinterpret_cast<uint32_t*>(bytes.data());
+      for (size_t i = 0; i < bytes.size() / 4; ++i)
+        if (v[i] == 0) v[i] = 23;
+      limoe::io::write_text_atomically((dst / "labels" / e.path().filename()).string(), bytes);
+    }
+  }
+  limoe::stages::EvalData clean2 = mixture_data();
+  clean2.max_scans = 2;
+  CHECK_THROWS_WITH(limoe::stages::evaluate_robustness(model, released.string(), clean, ""), Catch::Contains("--data"));
+  const auto rel = limoe::stages::evaluate_robustness(model, released.string(), clean2, "minkunet18-cr1.0_nuscenes-c");
+  REQUIRE(rel.sets.size() == 6);
+  for (size_t i = 0; i < rel.sets.size(); ++i) {
+    CHECK(rel.sets[i].corruption == run.sets[i].corruption);
+    CHECK(rel.sets[i].result.confusion.counts() == run.sets[i].result.confusion.counts());
+  }
+  CHECK(rel.report.mce == Approx(run.report.mce));
 }
 
 TEST_CASE("run_inference: .label = argmax through the inverse map, PLY and BEV files, error maps with labels", "[stages][eval]") {
