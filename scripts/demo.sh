@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
 bash scripts/build.sh
-exec "${BUILD_DIR:-build}/tools/limoe_train" demo --out "${DEMO_OUT:-demo_out}" "$@"
+exec "${BUILD_DIR:-build}/tools/limoe_train" demo --out "${DEMO_OUT:-work_dirs/demo}" "$@"

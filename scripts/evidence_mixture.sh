@@ -40,6 +40,9 @@ mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 cd "$HERE"
 export OPENBLAS_NUM_THREADS=1   # ATen owns the 2 cores (TOOLCHAIN.md section 8)
+# libgomp spin-waits by default; with the loader thread's team and a busy VM that cost 10-15x per
+# step (docs/results.md). PASSIVE makes waiting threads sleep.
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 T="--threads 2"
 
 # Sizes (the evidence run) and the --quick smoke sizes.

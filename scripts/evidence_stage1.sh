@@ -20,6 +20,8 @@ TRAIN_SCANS=${TRAIN_SCANS:-16}
 VAL_SCANS=${VAL_SCANS:-8}
 
 [ -x "$BIN" ] || { echo "evidence_stage1: $BIN not found (build limoe_train or set LIMOE_TRAIN)" >&2; exit 1; }
+# libgomp spin-waits by default; on a busy 2-core VM that cost 10-15x per step (docs/results.md).
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 mkdir -p "$OUT"
 cd "$OUT"
 # The configs name data/ and work_dirs/ relative to the working folder.

@@ -89,3 +89,33 @@ set_tests_properties(tool.eval_corrupt_nuscenes PROPERTIES DEPENDS tool.eval_gen
 set_tests_properties(tool.eval_read_nuscenes_c PROPERTIES DEPENDS tool.eval_corrupt_nuscenes)
 limoe_tool_test(eval_robustness_nuscenes ok "beam_missing" eval --checkpoint ${EVD}/probe --robustness ${EVD}/nus_c -q)
 set_tests_properties(tool.eval_robustness_nuscenes PROPERTIES DEPENDS "tool.eval_corrupt_nuscenes;tool.eval_train")
+
+# --- mixture and demo ---
+# The whole pipeline at smoke size (demo --quick: generate, pretrain-2d, stage 1 x3, CML x3, probes,
+# fine-tunes, SMS) and its files; then the cml / sms / analyze subcommands on its runs.
+foreach(sub cml sms analyze)
+  limoe_tool_test(help_${sub} ok "--config" ${sub} --help)
+endforeach()
+set(DEMO ${SCRATCH}/demo)
+add_test(NAME tool.demo_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEMO} ${SCRATCH}/cml_cli ${SCRATCH}/sms_cli)
+set_tests_properties(tool.demo_clean PROPERTIES FIXTURES_SETUP demo_clean)
+limoe_tool_test(demo_quick ok "| + SMS |" --threads 2 demo --quick --quiet --out ${DEMO})
+set_tests_properties(tool.demo_quick PROPERTIES FIXTURES_SETUP demo_quick FIXTURES_REQUIRED demo_clean)
+add_test(NAME tool.demo_quick_files COMMAND ls ${DEMO}/results.md ${DEMO}/results.json
+  ${DEMO}/runs/pretrain2d/checkpoints/last.ckpt ${DEMO}/runs/pretrain_frnet/checkpoints/last.ckpt
+  ${DEMO}/runs/cml_minkunet34/checkpoints/last.ckpt ${DEMO}/runs/cml_minkunet34/loadings/cml_beam.csv
+  ${DEMO}/runs/sms/checkpoints/last.ckpt ${DEMO}/runs/sms/eval.json ${DEMO}/model.pt ${DEMO}/runs/sms/loadings/sms_class.png)
+limoe_tool_test(demo_other_args fail "other arguments" demo --quick --seed 7 --out ${DEMO})
+limoe_tool_test(cml_cli ok "last.ckpt" --threads 2 cml -c ${DEMO}/runs/cml_minkunet34/config.json -w ${SCRATCH}/cml_cli
+  --set train.max_steps=1)
+limoe_tool_test(sms_cli ok "\"miou\"" --threads 2 sms -c ${DEMO}/runs/sms/config.json -w ${SCRATCH}/sms_cli -q
+  --set train.max_steps=1)
+limoe_tool_test(analyze_cml ok "[analyze] wrote" --threads 2 analyze --run ${DEMO}/runs/cml_minkunet34 --max-scans 2
+  --out ${SCRATCH}/analyze)
+foreach(t demo_quick_files demo_other_args cml_cli sms_cli analyze_cml)
+  set_tests_properties(tool.${t} PROPERTIES FIXTURES_REQUIRED demo_quick)
+endforeach()
+limoe_tool_test(cml_bad_key fail "cml.no_such_key" cml -c ${PROJECT_SOURCE_DIR}/configs/cml_minkunet34-tiny_moe-tiny_synthetic.json
+  -w ${SCRATCH}/cml_bad --set cml.no_such_key=1)
+limoe_tool_test(sms_bad_key fail "model.moe.stratgy" sms -c ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic.json
+  -w ${SCRATCH}/sms_bad --set model.moe.stratgy=\"add\")
