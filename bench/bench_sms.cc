@@ -10,12 +10,14 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "backbones/backbone.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
+#include "limoe/io/openmp_wait.h"
 #include "limoe/io/runtime.h"
 #include "stages/sms/sms_task.h"
 
@@ -60,7 +62,7 @@ limoe::stages::SmsConfig paper_config(const std::vector<std::string>& use) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   int threads = 2, reps = 5;
   int64_t classes = 16;
   std::string use_list = "range,voxel,point";
@@ -157,4 +159,15 @@ int main(int argc, char** argv) {
   std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %.0f |\n", status_mib("VmHWM"));
   std::printf("| paper (GPU): parameters / FPS | 85.8 M / 8.3 |\n");
   return 0;
+}
+
+int main(int argc, char** argv) {
+  limoe::io::ensure_passive_openmp_wait(argv);
+  // A missing fixture or a bad argument is a message and exit 1, not an abort.
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "bench_sms: error: " << e.what() << "\n";
+    return 1;
+  }
 }
