@@ -15,6 +15,20 @@ at::Tensor activate(const at::Tensor& x, Act act) {
   return x;
 }
 
+at::Tensor activate_(at::Tensor& x, Act act) {
+  switch (act) {
+    case Act::kReLU: return torch::relu_(x);
+    case Act::kHSwish: return torch::hardswish_(x);
+    case Act::kSigmoid: return torch::sigmoid_(x);
+    case Act::kNone: break;
+  }
+  return x;
+}
+
+bool inference_mode(const torch::nn::Module& m) {
+  return !m.is_training() && !at::GradMode::is_enabled();
+}
+
 ConvBn2dImpl::ConvBn2dImpl(int64_t in, int64_t out, int64_t k, int64_t stride, Act a, double eps,
                            double momentum, int64_t dilation)
     : act(a) {
@@ -32,6 +46,8 @@ at::Tensor ConvBn2dImpl::forward(const at::Tensor& x, ForwardStats* stats) {
     const auto& o = conv->options;
     stats->multiply_adds += y.numel() * o.in_channels() * o.kernel_size()->at(0) * o.kernel_size()->at(1);
   }
+  // y is the conv's own fresh output, so inference may overwrite it.
+  if (inference_mode(*this)) return activate_(batch_norm_eval_(y, *bn), act);
   return activate(bn(y), act);
 }
 
@@ -45,6 +61,7 @@ BasicBlock2dImpl::BasicBlock2dImpl(int64_t in, int64_t out, int64_t stride, doub
 at::Tensor BasicBlock2dImpl::forward(const at::Tensor& x, ForwardStats* stats) {
   at::Tensor y = conv2->forward(conv1->forward(x, stats), stats);
   at::Tensor identity = downsample ? downsample->forward(x, stats) : x;
+  if (inference_mode(*this)) return torch::hardswish_(y.add_(identity));  // y: conv2's fresh output
   return torch::hardswish(y + identity);
 }
 
@@ -58,6 +75,10 @@ PointLayerImpl::PointLayerImpl(int64_t in, int64_t out, bool bias, bool norm, bo
 at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) {
   at::Tensor y = linear(x);
   if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
+  if (inference_mode(*this)) {  // y is the linear layer's fresh output
+    if (bn) batch_norm_eval_(y, *bn);
+    return relu ? torch::relu_(y) : y;
+  }
   if (bn) y = bn(y);
   return relu ? torch::relu(y) : y;
 }

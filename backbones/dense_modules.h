@@ -8,6 +8,8 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <vector>
+
 #include "backbones/backbone.h"
 
 namespace limoe::backbones {
@@ -47,5 +49,25 @@ class PointLayerImpl : public torch::nn::Module {
 TORCH_MODULE(PointLayer);
 
 at::Tensor activate(const at::Tensor& x, Act act);
+// In place on x (inference only: x must be a fresh tensor nobody else holds).
+at::Tensor activate_(at::Tensor& x, Act act);
+
+// Eval mode with autograd off: layers may then work in place on their own fresh outputs. Why:
+// every fresh activation map costs page faults here (TOOLCHAIN.md trap 9), and FRNet's maps are
+// tens of MiB each.
+bool inference_mode(const torch::nn::Module& m);
+
+// Eval-mode BatchNorm in place on x ([N, C, ...], channels in dim 1), with the running statistics.
+// Same arithmetic as ATen's CPU inference kernel: x * alpha + beta, alpha = w / sqrt(var + eps),
+// beta = b - mean * alpha.
+template <typename BatchNorm>
+at::Tensor& batch_norm_eval_(at::Tensor& x, const BatchNorm& bn) {
+  std::vector<int64_t> shape(static_cast<size_t>(x.dim()), 1);
+  shape[1] = x.size(1);
+  at::Tensor alpha = (bn.running_var + bn.options.eps()).sqrt().reciprocal();
+  if (bn.weight.defined()) alpha.mul_(bn.weight);
+  at::Tensor beta = bn.bias.defined() ? bn.bias - bn.running_mean * alpha : -(bn.running_mean * alpha);
+  return x.mul_(alpha.view(shape)).add_(beta.view(shape));
+}
 
 }  // namespace limoe::backbones

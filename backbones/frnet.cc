@@ -36,9 +36,15 @@ PixelIndex pixel_index(const at::Tensor& batch, const at::Tensor& rows, const at
 }
 
 // Range2Point: the pixel of each point (nearest; no interpolation, as upstream).
+// Gathers along the pixel axis of a [C, B*H*W] view and returns its transpose (a strided [P, C]
+// that cat and linear read as is): the same values as copying the map to [B*H*W, C] rows and
+// selecting rows, ~5x faster (90 vs 490 ms for 124,668 points at C = 256 on 64x512) because no
+// full-map copy is made and each channel's gather stays in cache.
 at::Tensor pixel_to_point(const at::Tensor& map, const PixelIndex& p) {
   const int64_t b = map.size(0), c = map.size(1);
-  return map.permute({0, 2, 3, 1}).reshape({b * p.h * p.w, c}).index_select(0, p.index);
+  at::Tensor planes = b == 1 ? map.reshape({c, p.h * p.w})
+                             : map.transpose(0, 1).reshape({c, b * p.h * p.w});
+  return planes.index_select(1, p.index).t();
 }
 
 // Point2Frustum: scatter-max of the point features per pixel, as an image (empty pixels 0).
@@ -238,7 +244,8 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
         at::cat({point_to_pixel(point, pix, batch), x}, 1), st);
     auto att = attention->ptr<torch::nn::ModuleListImpl>(s);
     at::Tensor a = att->ptr<ConvBn2dImpl>(1)->forward(att->ptr<ConvBn2dImpl>(0)->forward(fused, st), st);
-    x = fused * a + x;
+    // fused is pixel_fusion's fresh output and no longer needed: reuse it in inference.
+    x = inference_mode(*this) ? fused.mul_(a).add_(x) : fused * a + x;
     maps.push_back(x);
     points.push_back(point);
   }

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "backbones/dense_modules.h"
 #include "ops/sparse_conv.h"
 
 namespace limoe::backbones {
@@ -77,6 +78,11 @@ SparseConvBlockImpl::SparseConvBlockImpl(const SparseConv3dOptions& c, const Nor
 }
 
 SparseTensor SparseConvBlockImpl::forward(const SparseTensor& x) {
+  if (inference_mode(*this)) {  // the conv output is fresh: BN and ReLU in place
+    SparseTensor y = conv(x);
+    torch::relu_(batch_norm_eval_(y.feats, *norm->bn));
+    return y;
+  }
   SparseTensor y = norm(conv(x));
   return y.with_feats(torch::relu(y.feats));
 }
@@ -93,6 +99,20 @@ SparseBasicBlockImpl::SparseBasicBlockImpl(int64_t in, int64_t out, const NormOp
 }
 
 SparseTensor SparseBasicBlockImpl::forward(const SparseTensor& x) {
+  if (inference_mode(*this)) {  // every conv output below is fresh: BN, ReLU and the add in place
+    SparseTensor h = conv1(x);
+    torch::relu_(batch_norm_eval_(h.feats, *bn1->bn));
+    h = conv2(h);
+    batch_norm_eval_(h.feats, *bn2->bn);
+    if (down_conv) {
+      SparseTensor d = down_conv(x);
+      h.feats.add_(batch_norm_eval_(d.feats, *down_bn->bn));
+    } else {
+      h.feats.add_(x.feats);
+    }
+    torch::relu_(h.feats);
+    return h;
+  }
   SparseTensor h = bn1(conv1(x));
   h = bn2(conv2(h.with_feats(torch::relu(h.feats))));
   at::Tensor identity = down_conv ? down_bn(down_conv(x)).feats : x.feats;

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <time.h>
+
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
 #include "limoe/io/openmp_wait.h"
@@ -26,6 +28,15 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// CPU time of all threads of the process. Why beside wall time: on the shared VM a run can be
+// descheduled for seconds between the mm-rate sample and the forward; CPU time is charged only
+// while running, so forward CPU / mm CPU is the steadier ratio (it counts spinning as work).
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 // [N, stride] float32 records -> the first 4 columns.
@@ -53,17 +64,25 @@ void clear_peak() {
   f << "5";
 }
 
+struct Rate {
+  double wall = 0;  // GFLOP per wall second
+  double cpu = 0;   // GFLOP per CPU second (all threads)
+};
+
 // Dense float32 GEMM rate (GFLOP/s) with a preallocated output (TOOLCHAIN.md pitfall 9).
-double mm_gflops() {
+Rate mm_gflops() {
   at::Tensor a = torch::randn({8192, 256}), b = torch::randn({256, 256}), c = torch::empty({8192, 256});
   for (int i = 0; i < 3; ++i) torch::mm_out(c, a, b);
-  double best = 1e30;
+  double best = 1e30, best_cpu = 1e30;
   for (int r = 0; r < 5; ++r) {
     auto t0 = Clock::now();
+    const double c0 = process_cpu_seconds();
     for (int i = 0; i < 10; ++i) torch::mm_out(c, a, b);
     best = std::min(best, seconds_since(t0) / 10);
+    best_cpu = std::min(best_cpu, (process_cpu_seconds() - c0) / 10);
   }
-  return 2.0 * 8192 * 256 * 256 / best / 1e9;
+  const double gflop = 2.0 * 8192 * 256 * 256 / 1e9;
+  return {gflop / best, gflop / best_cpu};
 }
 
 struct Scan {
@@ -107,11 +126,12 @@ int main(int argc, char** argv) {
       break;
     }
   }
-  const double gflops = mm_gflops();
-  std::printf("threads %d, reps %d, dense torch::mm (8192x256 @ 256x256, mm_out): %.1f GFLOP/s\n",
-              threads, reps, gflops);
-  std::printf("| scan | points | net | params | voxels | GMAC | floor ms | median ms | ratio | kernel maps ms | peak RSS MiB (+ over start) | mm GFLOP/s |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  const Rate gflops = mm_gflops();
+  std::printf("threads %d, reps %d, dense torch::mm (8192x256 @ 256x256, mm_out): %.1f GFLOP/s wall, "
+              "%.1f GFLOP per CPU second\n",
+              threads, reps, gflops.wall, gflops.cpu);
+  std::printf("| scan | points | net | params | voxels | GMAC | floor ms | median ms | ratio | CPU floor ms | CPU ms | CPU ratio | kernel maps ms | peak RSS MiB (+ over start) | mm GFLOP/s |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& scan : scans) {
     for (const auto& name : bb::registered_backbones()) {
       if (!only.empty() && name != only) continue;
@@ -127,30 +147,36 @@ int main(int argc, char** argv) {
       net->forward(in);  // warm-up (allocator, oneDNN primitives)
       // The mm rate is measured again beside each net: on a shared machine the rate of the moment
       // is the honest floor.
-      const double rate = mm_gflops();
+      const Rate rate = mm_gflops();
       const double rss_before = status_mib("VmRSS");
       clear_peak();
-      std::vector<double> times;
+      std::vector<double> times, cpu_times;
       bb::ForwardStats stats;
       int64_t voxels = 0;
       for (int r = 0; r < reps; ++r) {
         bb::ForwardStats s;
         in.stats = &s;
         auto t0 = Clock::now();
+        const double c0 = process_cpu_seconds();
         bb::BackboneOutput out = net->forward(in);
         times.push_back(seconds_since(t0));
+        cpu_times.push_back(process_cpu_seconds() - c0);
         stats = s;
         voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
       }
       const double peak = status_mib("VmHWM");  // process peak RSS during the timed runs
       std::sort(times.begin(), times.end());
+      std::sort(cpu_times.begin(), cpu_times.end());
       const double median = times[times.size() / 2];
-      const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (rate * 1e9);
-      std::printf("| %s | %lld | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f (+%.0f) | %.0f |\n",
+      const double median_cpu = cpu_times[cpu_times.size() / 2];
+      const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.wall * 1e9);
+      const double floor_cpu = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.cpu * 1e9);
+      std::printf("| %s | %lld | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f (+%.0f) | %.0f |\n",
                   scan.name.c_str(), static_cast<long long>(scan.points.size(0)), name.c_str(),
                   static_cast<long long>(bb::count_parameters(*net)), static_cast<long long>(voxels),
                   stats.multiply_adds / 1e9, floor_s * 1e3, median * 1e3, median / floor_s,
-                  stats.kernel_map_seconds * 1e3, peak, peak - rss_before, rate);
+                  floor_cpu * 1e3, median_cpu * 1e3, median_cpu / floor_cpu,
+                  stats.kernel_map_seconds * 1e3, peak, peak - rss_before, rate.wall);
       std::fflush(stdout);
     }
   }
