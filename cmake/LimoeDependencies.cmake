@@ -5,6 +5,14 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 2 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+# ATen's at::parallel_for is a header template around `#pragma omp parallel`: compiled without
+# -fopenmp it silently runs on one thread (measured: 2 threads gave cpu/wall 1.00 in every op).
+# Debian's Torch target does not add the flag, so every target that uses torch gets it here,
+# the shared PCH included (its flags must match the TUs that reuse it). The same libgomp as
+# libtorch's is linked.
+set_property(TARGET torch APPEND PROPERTY INTERFACE_LINK_LIBRARIES OpenMP::OpenMP_CXX)
 
 # Torch's imported target does not mark its include dirs SYSTEM for all generators; force it so
 # our -Werror never trips on torch headers.

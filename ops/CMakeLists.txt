@@ -38,6 +38,7 @@ set_source_files_properties(cpu/tile_gemm_avx2.cc PROPERTIES COMPILE_OPTIONS "-m
 target_include_directories(limoe_ops PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(limoe_ops PUBLIC torch)
+# OpenMP explicitly too, so that the installed package carries it (cmake/limoeConfig.cmake.in).
+target_link_libraries(limoe_ops PUBLIC torch OpenMP::OpenMP_CXX)
 target_compile_definitions(limoe_ops PRIVATE LIMOE_VERSION_STRING="${PROJECT_VERSION}")
 limoe_warnings(limoe_ops)
