@@ -16,7 +16,7 @@
 
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 #include "limoe/io/runtime.h"
 
 namespace bb = limoe::backbones;
@@ -94,7 +94,7 @@ struct Scan {
 }  // namespace
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   int threads = 2, reps = 3;
   std::string only;
   fs::path fixtures = LIMOE_FIXTURES_DIR;

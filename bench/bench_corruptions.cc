@@ -22,7 +22,7 @@
 #include "limoe/corrupt/snow_particles.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/label_map.h"
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 #include "limoe/data/point_file.h"
 
 namespace cr = limoe::corrupt;
@@ -43,7 +43,7 @@ double thread_cpu_ms() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   int repeats = 5;
   int threads = 1;
   for (int i = 1; i < argc; ++i) {

@@ -26,7 +26,7 @@
 #include "ops/cpu/tile_gemm.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/kernel_map.h"
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 #include "ops/version.h"
 #include "ops/voxelize.h"
 
@@ -56,6 +56,12 @@ at::Tensor read_scan(const std::string& path, int fields) {
   return at::from_blob(raw.data(), {n, fields}, at::kFloat).slice(1, 0, 3).clone();
 }
 
+template <typename Fn>
+auto with_threads(int n, Fn&& fn) {
+  at::set_num_threads(n);
+  return fn();
+}
+
 // Median and best of `reps` timed runs after one warm-up run.
 struct Timing {
   double median_ms, best_ms;
@@ -71,6 +77,45 @@ Timing time_it(int reps, const std::function<void()>& fn) {
   }
   std::sort(t.begin(), t.end());
   return {t[t.size() / 2], t.front()};
+}
+
+// The same function at 1 and at 2 ATen threads, in alternating blocks (1, 2, 1, 2) of `reps`
+// timed runs each. Why blocks that alternate: on a shared VM a neighbour's burst lasts seconds,
+// and one block per thread count lets a burst land on one side only; but the thread count must
+// not change between single runs either: at::set_num_threads rebuilds ATen's pthreadpool, whose
+// new threads spin for milliseconds on the second core (a 2-thread run right after a switch ran
+// at 1-thread speed). So each block starts with >= 50 ms of untimed warm-up runs.
+struct ThreadPair {
+  Timing one, two;
+  double speedup() const { return one.best_ms / two.best_ms; }
+};
+ThreadPair time_1_vs_2_threads(int reps, const std::function<void()>& fn) {
+  using Clock = std::chrono::steady_clock;
+  std::vector<double> t[2];
+  for (int block = 0; block < 4; ++block) {
+    const int n = 1 + block % 2;
+    at::set_num_threads(n);
+    const auto w0 = Clock::now();
+    for (int w = 0; w < 2 || Clock::now() - w0 < std::chrono::milliseconds(50); ++w) fn();
+    for (int r = 0; r < reps; ++r) {
+      const auto t0 = Clock::now();
+      fn();
+      t[n - 1].push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
+  }
+  ThreadPair p{};
+  for (int n = 0; n < 2; ++n) {
+    std::sort(t[n].begin(), t[n].end());
+    (n == 0 ? p.one : p.two) = {t[n][t[n].size() / 2], t[n].front()};
+  }
+  at::set_num_threads(2);
+  return p;
+}
+
+// Speed-ups from 1 to 2 threads collected over the run, for the closing summary line.
+std::vector<std::pair<std::string, double>>& speedups() {
+  static std::vector<std::pair<std::string, double>> all;
+  return all;
 }
 
 // Best of `reps` runs in CPU time of the calling thread: only meaningful single-threaded (ATen
@@ -98,11 +143,6 @@ void set_blas_threads(int n) {
   if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
 }
 
-template <typename Fn>
-auto with_threads(int n, Fn&& fn) {
-  at::set_num_threads(n);
-  return fn();
-}
 
 // The baseline: the same map with std::unordered_map, single-threaded, same output layout.
 struct PlainMap {
@@ -169,8 +209,10 @@ void bench_maps(const std::string& name, const at::Tensor& coords, const Options
   for (auto [K, s] : {std::pair<int64_t, int64_t>{3, 1}, {2, 2}}) {
     KernelMap ours;
     auto build = [&] { ours = limoe::ops::build_kernel_map(coords, K, s, 1, false, c10::nullopt); };
-    const Timing t1 = with_threads(1, [&] { return time_it(opt.reps, build); });
-    const Timing t2 = with_threads(2, [&] { return time_it(opt.reps, build); });
+    const ThreadPair tp = time_1_vs_2_threads(opt.reps, build);
+    const Timing &t1 = tp.one, &t2 = tp.two;
+    speedups().emplace_back("map " + name + " K=" + std::to_string(K) + " s=" + std::to_string(s),
+                            tp.speedup());
     PlainMap plain;
     const Timing tb = time_it(std::max(2, opt.reps / 2), [&] { plain = unordered_map_build(coords, K, s); });
     const bool same = same_map(ours, plain);
@@ -178,11 +220,12 @@ void bench_maps(const std::string& name, const at::Tensor& coords, const Options
     const double cb = cpu_best_ms(std::max(2, opt.reps / 2), [&] { plain = unordered_map_build(coords, K, s); });
     std::printf(
         "map  %-24s K=%ld s=%ld  voxels %7ld  pairs %8ld | ours 1T %7.2f ms  2T %7.2f ms | "
-        "unordered_map %7.2f ms | speed-up vs baseline 1T %5.1fx  2T %5.1fx | 1->2T %4.2fx | "
+        "unordered_map %7.2f ms | speed-up vs baseline 1T %5.1fx  2T %5.1fx | 1->2T %4.2fx (best "
+        "%.2f / %.2f ms) | "
         "cpu-time 1T ours %6.2f ms, baseline %7.2f ms, %5.1fx | same map: %s\n",
         name.c_str(), K, s, coords.size(0), ours.in_index.numel(), t1.median_ms, t2.median_ms,
         tb.median_ms, tb.median_ms / t1.median_ms, tb.median_ms / t2.median_ms,
-        t1.median_ms / t2.median_ms, c1, cb, cb / c1, same ? "yes" : "NO");
+        tp.speedup(), t1.best_ms, t2.best_ms, c1, cb, cb / c1, same ? "yes" : "NO");
     if (!same) throw std::runtime_error("our kernel map differs from the unordered_map baseline");
   }
 }
@@ -203,10 +246,12 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
       w.mutable_grad() = at::Tensor();
       limoe::ops::sparse_conv3d_mapped(f, w, map).backward(grad);
     };
-    const Timing f1 = with_threads(1, [&] { return time_it(opt.reps, fwd); });
-    const Timing f2 = with_threads(2, [&] { return time_it(opt.reps, fwd); });
-    const Timing fb1 = with_threads(1, [&] { return time_it(opt.reps, fwd_bwd); });
-    const Timing fb2 = with_threads(2, [&] { return time_it(opt.reps, fwd_bwd); });
+    const ThreadPair fp = time_1_vs_2_threads(opt.reps, fwd);
+    const ThreadPair fbp = time_1_vs_2_threads(opt.reps, fwd_bwd);
+    const Timing &f1 = fp.one, &f2 = fp.two, &fb1 = fbp.one, &fb2 = fbp.two;
+    const std::string tag = "conv " + name + " C=" + std::to_string(c);
+    speedups().emplace_back(tag + " fwd", fp.speedup());
+    speedups().emplace_back(tag + " fwd+bwd", fbp.speedup());
     // Dense baseline on the same shapes: one GEMM over all pairs, preallocated outputs
     // (OpenBLAS with its own threads, as torch::mm runs in the networks).
     at::Tensor a = at::randn({pairs, c}), b = at::randn({c, c}), y = at::empty({pairs, c});
@@ -241,8 +286,8 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
         "| ratio %4.2f | 1->2T fwd %4.2fx fwd+bwd %4.2fx\n",
         name.c_str(), c, pairs, f2.median_ms, gf(flops, f2), gf(flops, f1), gf(flops, mm),
         gf(flops, f2) / gf(flops, mm), fb2.median_ms, gf(3 * flops, fb2), gf(3 * flops, fb1),
-        gf(3 * flops, mm3), gf(3 * flops, fb2) / gf(3 * flops, mm3), f1.median_ms / f2.median_ms,
-        fb1.median_ms / fb2.median_ms);
+        gf(3 * flops, mm3), gf(3 * flops, fb2) / gf(3 * flops, mm3), fp.speedup(),
+        fbp.speedup());
   }
 }
 
@@ -281,7 +326,7 @@ Options parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   try {
     const Options opt = parse(argc, argv);
     at::manual_seed(0);
@@ -290,7 +335,7 @@ int main(int argc, char** argv) {
     std::string load = "?";
     if (std::ifstream la("/proc/loadavg"); la) std::getline(la, load);
     std::printf("limoe_bench_ops: liblimoe_ops %s, tile kernel %s, OpenBLAS threads %d, reps %d "
-                "(median of reps after a warm-up), load average %s\n",
+                "(median of reps after a warm-up; 1->2T from the best of alternating blocks), load average %s\n",
                 limoe::ops::library_version().c_str(), limoe::ops::cpu::tile_fma_isa(),
                 blas_threads ? blas_threads() : -1, opt.reps, load.c_str());
     const at::Tensor kitti =
@@ -319,6 +364,15 @@ int main(int argc, char** argv) {
     for (const auto& [name, coords] : sets) bench_maps(name, coords, opt);
     for (const auto& [name, coords] : sets) bench_conv(name, coords, opt);
     at::set_num_threads(2);
+    // Closing summary: the 1 -> 2 thread speed-ups (best of alternating blocks), weakest first.
+    auto all = speedups();
+    std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+    double log_sum = 0;
+    for (const auto& [what, x] : all) log_sum += std::log(x);
+    std::printf("1->2 threads: geometric mean %.2fx over %zu measurements; weakest %s %.2fx; "
+                "strongest %s %.2fx\n",
+                std::exp(log_sum / all.size()), all.size(), all.front().first.c_str(),
+                all.front().second, all.back().first.c_str(), all.back().second);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "limoe_bench_ops: error: %s\n", e.what());
     return 1;

@@ -17,7 +17,7 @@
 #include "backbones/backbone.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 #include "limoe/io/runtime.h"
 #include "stages/sms/sms_task.h"
 
@@ -162,7 +162,7 @@ int run(int argc, char** argv) {
 }
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   // A missing fixture or a bad argument is a message and exit 1, not an abort.
   try {
     return run(argc, argv);

@@ -2,12 +2,12 @@
 #include <exception>
 #include <iostream>
 
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 #include "limoe/io/runtime.h"
 #include "tools/commands.h"
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   CLI::App app{"LiMoE-cpp: mixture of LiDAR representation learners (train, evaluate, export)"};
   app.require_subcommand(0, 1);
   limoe::tools::GlobalOptions global;

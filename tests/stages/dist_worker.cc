@@ -11,10 +11,10 @@
 #include "stages/launcher.h"
 #include "stages/trainer.h"
 #include "tests/stages/engine_fixtures.h"
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 
 int main(int argc, char** argv) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   std::string out, store_file, master_addr = "127.0.0.1";
   int batch = 2, steps = 4, nproc = 1, world = 1, rank = 0, port = 0, fail_rank = -1;
   for (int i = 1; i + 1 < argc; i += 2) {

@@ -7,9 +7,9 @@
 
 #include <catch2/catch.hpp>
 
-#include "limoe/io/openmp_wait.h"
+#include "limoe/io/process_setup.h"
 int main(int argc, char* argv[]) {
-  limoe::io::ensure_passive_openmp_wait(argv);
+  limoe::io::prepare_process(argv);
   at::set_num_threads(2);
   torch::manual_seed(0);
   return Catch::Session().run(argc, argv);
