@@ -34,6 +34,51 @@ inline bool fits3(int64_t x, int64_t y, int64_t z) {
   return hash::coord_fits(x) && hash::coord_fits(y) && hash::coord_fits(z);
 }
 
+// The keys of a table in ascending order, on up to two threads. Why not one sort_keys: walking
+// the slots and sorting were a serial ~20 % of a strided map and capped its 2-thread speed-up
+// near 1.25x. The slots are walked in fixed ranges (counted, then copied to their offsets), the
+// two halves are sorted side by side, and the sorted halves merged from both ends at once: the
+// front merge writes the smallest n/2 keys, the back merge the rest. The keys are distinct, so
+// both merges agree on the split and the result does not depend on the thread count.
+std::vector<uint64_t> sorted_keys(const hash::CoordHashTable& table) {
+  constexpr int64_t kRanges = 64;
+  const int64_t cap = table.capacity(), per = (cap + kRanges - 1) / kRanges;
+  std::array<int64_t, kRanges + 1> start{};
+  detail::parallel_items(kRanges, [&](int64_t r) {
+    int64_t n = 0;
+    for (int64_t i = r * per, e = std::min(cap, i + per); i < e; ++i)
+      n += table.key_at(i) != hash::kEmptyKey;
+    start[r + 1] = n;
+  });
+  for (int64_t r = 0; r < kRanges; ++r) start[r + 1] += start[r];
+  const int64_t n = start[kRanges];
+  std::vector<uint64_t> halves(n), keys(n);
+  uint64_t* k = halves.data();
+  detail::parallel_items(kRanges, [&](int64_t r) {
+    int64_t o = start[r];
+    for (int64_t i = r * per, e = std::min(cap, i + per); i < e; ++i)
+      if (table.key_at(i) != hash::kEmptyKey) k[o++] = table.key_at(i);
+  });
+  const int64_t half = n / 2;
+  detail::parallel_items(2, [&](int64_t h) {
+    if (h == 0) hash::sort_keys(k, half);
+    else hash::sort_keys(k + half, n - half);
+  });
+  uint64_t* out = keys.data();
+  detail::parallel_items(2, [&](int64_t h) {
+    if (h == 0) {  // front: the smallest `half` keys
+      int64_t a = 0, b = half;
+      for (int64_t o = 0; o < half; ++o)
+        out[o] = (b >= n || (a < half && k[a] < k[b])) ? k[a++] : k[b++];
+    } else {  // back: the largest n - half keys
+      int64_t a = half - 1, b = n - 1;
+      for (int64_t o = n - 1; o >= half; --o)
+        out[o] = (a < 0 || (b >= half && k[b] > k[a])) ? k[b--] : k[a--];
+    }
+  });
+  return keys;
+}
+
 // unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z). The table `dedup`
 // (sized for m keys) is left holding every output key -> its row.
 at::Tensor downsample(const int32_t* c, int64_t m, int64_t s, hash::CoordHashTable& dedup) {
@@ -50,11 +95,7 @@ at::Tensor downsample(const int32_t* c, int64_t m, int64_t s, hash::CoordHashTab
       for (int64_t i = 0; i < n; ++i) dedup.insert(keys[i], 0);
     }
   });
-  std::vector<uint64_t> keys;
-  keys.reserve(m);
-  for (int64_t i = 0; i < dedup.capacity(); ++i)
-    if (dedup.key_at(i) != hash::kEmptyKey) keys.push_back(dedup.key_at(i));
-  hash::sort_keys(keys);
+  const std::vector<uint64_t> keys = sorted_keys(dedup);
   const int64_t mo = static_cast<int64_t>(keys.size());
   at::Tensor out = at::empty({mo, 4}, at::kInt);
   int32_t* o = out.data_ptr<int32_t>();

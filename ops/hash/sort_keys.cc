@@ -6,21 +6,22 @@
 
 namespace limoe::ops::hash {
 
-void sort_keys(std::vector<uint64_t>& keys) {
-  const size_t n = keys.size();
+void sort_keys(std::vector<uint64_t>& keys) { sort_keys(keys.data(), keys.size()); }
+
+void sort_keys(uint64_t* keys, size_t n) {
   if (n < 2) return;
   if (n < 256) {
-    std::sort(keys.begin(), keys.end());
+    std::sort(keys, keys + n);
     return;
   }
   uint64_t all_or = 0, all_and = ~uint64_t{0};
-  for (uint64_t k : keys) {
-    all_or |= k;
-    all_and &= k;
+  for (size_t i = 0; i < n; ++i) {
+    all_or |= keys[i];
+    all_and &= keys[i];
   }
   const uint64_t varying = all_or ^ all_and;  // bits that differ between some keys
   std::vector<uint64_t> tmp(n);
-  uint64_t* src = keys.data();
+  uint64_t* src = keys;
   uint64_t* dst = tmp.data();
   for (int shift = 0; shift < 64; shift += 8) {
     if (((varying >> shift) & 0xFF) == 0) continue;
@@ -35,7 +36,7 @@ void sort_keys(std::vector<uint64_t>& keys) {
     for (size_t i = 0; i < n; ++i) dst[count[(src[i] >> shift) & 0xFF]++] = src[i];
     std::swap(src, dst);
   }
-  if (src != keys.data()) std::copy(src, src + n, keys.data());
+  if (src != keys) std::copy(src, src + n, keys);
 }
 
 void sort_unique_keys(std::vector<uint64_t>& keys) {

@@ -3,6 +3,7 @@
 // the skipped bytes common).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -10,6 +11,7 @@ namespace limoe::ops::hash {
 
 // Sorts keys ascending; byte positions where every key agrees cost nothing.
 void sort_keys(std::vector<uint64_t>& keys);
+void sort_keys(uint64_t* keys, size_t n);
 
 // Sorts and removes duplicates.
 void sort_unique_keys(std::vector<uint64_t>& keys);

@@ -196,12 +196,17 @@ TEST_CASE("build_kernel_map rejects bad input, naming the argument", "[ops][kern
 
 TEST_CASE("kernel maps are bit-identical for 1 and 2 threads", "[ops][kernel_map][determinism]") {
   at::Tensor fine = random_coords(60000, 60, 60, 2);
-  for (int64_t K : {3, 2}) {
-    const int64_t s = K == 3 ? 1 : 2;
+  // (3, 1) submanifold; (2, 2) the parent path; (3, 2) downsample + lookups. The strided ones
+  // sort ~15k output keys in two halves and merge them from both ends (sorted_keys).
+  for (auto [K, s] : {std::pair<int64_t, int64_t>{3, 1}, {2, 2}, {3, 2}}) {
     auto run = [&] { return limoe::ops::build_kernel_map(fine, K, s, 1, false, c10::nullopt); };
     KernelMap a = limoe::test::with_threads(1, run);
     KernelMap b = limoe::test::with_threads(2, run);
     KernelMap c = limoe::test::with_threads(2, run);
+    if (s == 2) {
+      CHECK(a.out_coords.size(0) > 10000);
+      CHECK(at::equal(a.out_coords, reference_downsample(fine, s)));
+    }
     CHECK(limoe::test::bit_identical(a.out_coords, b.out_coords));
     CHECK(limoe::test::bit_identical(a.in_index, b.in_index));
     CHECK(limoe::test::bit_identical(a.out_index, b.out_index));
