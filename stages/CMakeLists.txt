@@ -36,6 +36,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   pretrain/superpixel_pooling.cc
   pretrain/fused_pool_2d.cc
   pretrain/superpixel_cache.cc
+  pretrain/superpoint_setup.cc
   pretrain/pretrain_task.cc
   pretrain_2d/pretrain_2d_task.cc
   probe/segmentation_task.cc

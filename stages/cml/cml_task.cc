@@ -9,26 +9,11 @@
 
 #include "ops/segment_mean.h"
 #include "stages/pretrain/pretrain_task.h"
+#include "stages/pretrain/superpoint_setup.h"
 #include "stages/pretrain/superpixel_pooling.h"
 
 namespace limoe::stages {
 namespace {
-
-geometry::SuperpixelOptions read_slic(config::ConfigObject obj) {
-  geometry::SuperpixelOptions o;
-  o.num_segments = obj.get<int>("num_segments", o.num_segments);
-  o.ruler = obj.get<double>("ruler", o.ruler);
-  o.blur_sigma = obj.get<double>("blur_sigma", o.blur_sigma);
-  o.iterations = obj.get<int>("iterations", o.iterations);
-  o.min_element_percent = obj.get<int>("min_element_percent", o.min_element_percent);
-  if (o.num_segments < 1) obj.fail("num_segments", "must be >= 1");
-  if (!(o.ruler > 0)) obj.fail("ruler", "must be > 0");
-  if (o.blur_sigma < 0) obj.fail("blur_sigma", "must be >= 0");
-  if (o.iterations < 1) obj.fail("iterations", "must be >= 1");
-  if (o.min_element_percent < 0) obj.fail("min_element_percent", "must be >= 0");
-  obj.finish();
-  return o;
-}
 
 CmlModelImpl& as_cml(torch::nn::Module& model) {
   auto* m = dynamic_cast<CmlModelImpl*>(&model);
@@ -65,22 +50,10 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     }
     model.finish();
   }
-  {
-    auto data = root.object("data");
-    c.train_data = DataSourceConfig::read(data.object("train"));
-    data.finish();
-  }
+  c.train_data = DataParts::read(root, ValData::kRefuse).train;
   if (root.has("cml")) {
     auto p = root.object("cml");
-    c.temperature = p.get<double>("temperature", c.temperature);
-    if (!(c.temperature > 0)) p.fail("temperature", "must be > 0");
-    const std::string form = p.get<std::string>("loss_form", "released");
-    try {
-      c.form = losses::parse_contrastive_form(form);
-    } catch (const std::exception& e) {
-      p.fail("loss_form", e.what());
-    }
-    c.pairing.min_depth = p.get<double>("min_depth", c.pairing.min_depth);
+    read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
     if (p.has("image")) {
       auto im = p.object("image");
       c.pairing.height = im.get<int64_t>("height", c.pairing.height);
@@ -88,8 +61,6 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
       if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
       im.finish();
     }
-    if (p.has("superpixels")) c.pairing.superpixels = read_slic(p.object("superpixels"));
-    c.superpixel_cache = p.get<std::string>("superpixel_cache", c.superpixel_cache);
     c.augment_per_net = p.get<bool>("augment_per_net", c.augment_per_net);
     if (p.has("loadings")) c.loadings = analysis::LoadingBinning::read(p.object("loadings"));
     p.finish();
@@ -130,8 +101,7 @@ CmlModelImpl::CmlModelImpl(const CmlConfig& cfg, bool load_weights, std::vector<
 CmlTask::CmlTask(CmlConfig cfg)
     : cfg_(std::move(cfg)),
       data_(std::make_shared<DataSource>(cfg_.train_data)),
-      cache_(std::make_unique<SuperpixelCache>(cfg_.superpixel_cache, cfg_.pairing.superpixels, cfg_.pairing.height,
-                                               cfg_.pairing.width)),
+      cache_(make_superpixel_cache(cfg_.superpixel_cache, cfg_.pairing)),
       beam_(make_beam_loading()),
       distance_(make_distance_loading()) {}
 
@@ -158,8 +128,7 @@ TrainBatch CmlTask::make_batch(const BatchPlan& plan) const {
   int64_t point_offset = 0;
   for (const auto& ref : plan.items) {
     Rng rng = ref.rng();
-    data::Scan scan = data_->get(ref.index);
-    if (scan.id.empty()) scan.id = data_->id(ref.index);
+    const data::Scan scan = keyed_scan(*data_, ref.index);
     // Views (pairs + cached superpixels) of the unaugmented scan; no image flip (CML uses no image).
     PretrainItem item = make_pretrain_item(scan, cfg_.pairing, 0.0, AugmentConfig::none(), *cache_, rng);
     for (auto& v : item.views) {

@@ -32,6 +32,17 @@ DataSourceConfig DataSourceConfig::read(config::ConfigObject obj) {
   return c;
 }
 
+DataParts DataParts::read(config::ConfigObject& root, ValData val) {
+  DataParts d;
+  auto data = root.object("data");
+  d.train = DataSourceConfig::read(data.object("train"));
+  if (val == ValData::kRead && data.has("val") && !data.raw("val").is_null())
+    d.val = DataSourceConfig::read(data.object("val"));
+  if (val == ValData::kIgnore && data.has("val")) data.raw("val");
+  data.finish();
+  return d;
+}
+
 DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::open_dataset(cfg.spec)) {
   const std::vector<std::string> all = dataset_->ids();
   std::unordered_map<std::string, size_t> row_of;

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,19 @@ struct DataSourceConfig {
   int64_t max_scans = 0;
 
   static DataSourceConfig read(config::ConfigObject obj);
+};
+
+// What a stage does with "data.val": reads it (absent or null = none); accepts it unread (stage 1
+// validates nothing, but a dataset base shared with the later stages may name one); or refuses it
+// (an unknown key).
+enum class ValData { kRead, kIgnore, kRefuse };
+
+// A stage config's "data" block: "train" (required) and "val" as `val` says.
+struct DataParts {
+  DataSourceConfig train;
+  std::optional<DataSourceConfig> val;
+
+  static DataParts read(config::ConfigObject& root, ValData val);
 };
 
 // A dataset and the rows of it a run uses. get() is const and may be called from several loader

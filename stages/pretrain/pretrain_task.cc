@@ -4,26 +4,11 @@
 #include <stdexcept>
 
 #include "backbones/registry.h"
+#include "stages/pretrain/superpoint_setup.h"
 #include "stages/pretrain/superpixel_pooling.h"
 
 namespace limoe::stages {
 namespace {
-
-geometry::SuperpixelOptions read_superpixels(config::ConfigObject obj) {
-  geometry::SuperpixelOptions o;
-  o.num_segments = obj.get<int>("num_segments", o.num_segments);
-  o.ruler = obj.get<double>("ruler", o.ruler);
-  o.blur_sigma = obj.get<double>("blur_sigma", o.blur_sigma);
-  o.iterations = obj.get<int>("iterations", o.iterations);
-  o.min_element_percent = obj.get<int>("min_element_percent", o.min_element_percent);
-  if (o.num_segments < 1) obj.fail("num_segments", "must be >= 1");
-  if (!(o.ruler > 0)) obj.fail("ruler", "must be > 0");
-  if (o.blur_sigma < 0) obj.fail("blur_sigma", "must be >= 0");
-  if (o.iterations < 1) obj.fail("iterations", "must be >= 1");
-  if (o.min_element_percent < 0) obj.fail("min_element_percent", "must be >= 0");
-  obj.finish();
-  return o;
-}
 
 std::array<float, 3> read_triple(config::ConfigObject& obj, const std::string& key, std::array<float, 3> fallback) {
   if (!obj.has(key)) return obj.get<std::array<float, 3>>(key, fallback);
@@ -45,25 +30,12 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
     if (c.embed_dim < 1) model.fail("embed_dim", "must be >= 1");
     model.finish();
   }
-  {
-    auto data = root.object("data");
-    c.train_data = DataSourceConfig::read(data.object("train"));
-    // Stage 1 validates nothing (UPSTREAM.md 1.3: no validation); a shared dataset base may
-    // still name a val set for the later stages.
-    if (data.has("val")) data.raw("val");
-    data.finish();
-  }
+  // Stage 1 validates nothing (UPSTREAM.md 1.3: no validation); a shared dataset base may still
+  // name a val set for the later stages.
+  c.train_data = DataParts::read(root, ValData::kIgnore).train;
   if (root.has("pretrain")) {
     auto p = root.object("pretrain");
-    c.temperature = p.get<double>("temperature", c.temperature);
-    if (!(c.temperature > 0)) p.fail("temperature", "must be > 0");
-    const std::string form = p.get<std::string>("loss_form", "released");
-    try {
-      c.form = losses::parse_contrastive_form(form);
-    } catch (const std::exception& e) {
-      p.fail("loss_form", e.what());
-    }
-    c.pairing.min_depth = p.get<double>("min_depth", c.pairing.min_depth);
+    read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
     if (p.has("image")) {
       auto im = p.object("image");
       c.pairing.height = im.get<int64_t>("height", c.pairing.height);
@@ -75,8 +47,6 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
       if (!(c.image_flip >= 0 && c.image_flip <= 1)) im.fail("flip", "probability must be in [0, 1]");
       im.finish();
     }
-    if (p.has("superpixels")) c.pairing.superpixels = read_superpixels(p.object("superpixels"));
-    c.superpixel_cache = p.get<std::string>("superpixel_cache", c.superpixel_cache);
     p.finish();
   }
   c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
@@ -160,8 +130,7 @@ TrainBatch collate_pretrain(std::vector<PretrainItem> items) {
 PretrainTask::PretrainTask(PretrainConfig cfg)
     : cfg_(std::move(cfg)),
       data_(std::make_shared<DataSource>(cfg_.train_data)),
-      cache_(std::make_unique<SuperpixelCache>(cfg_.superpixel_cache, cfg_.pairing.superpixels, cfg_.pairing.height,
-                                               cfg_.pairing.width)) {}
+      cache_(make_superpixel_cache(cfg_.superpixel_cache, cfg_.pairing)) {}
 
 std::shared_ptr<torch::nn::Module> PretrainTask::build_model() {
   return std::make_shared<PretrainModelImpl>(cfg_.backbone, cfg_.image_encoder, cfg_.embed_dim);
@@ -172,9 +141,7 @@ TrainBatch PretrainTask::make_batch(const BatchPlan& plan) const {
   items.reserve(plan.items.size());
   for (const auto& ref : plan.items) {
     Rng rng = ref.rng();
-    data::Scan scan = data_->get(ref.index);
-    if (scan.id.empty()) scan.id = data_->id(ref.index);
-    items.push_back(make_pretrain_item(scan, cfg_.pairing, cfg_.image_flip, cfg_.augment, *cache_, rng));
+    items.push_back(make_pretrain_item(keyed_scan(*data_, ref.index), cfg_.pairing, cfg_.image_flip, cfg_.augment, *cache_, rng));
   }
   TrainBatch b = collate_pretrain(std::move(items));
   b.plan = plan;

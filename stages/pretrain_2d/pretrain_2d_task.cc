@@ -19,10 +19,9 @@ Pretrain2dConfig Pretrain2dConfig::read(config::ConfigObject& root) {
     throw std::runtime_error(root.source() + ": model.image_encoder.type: pretrain-2d trains the built-in "
                              "\"small_cnn\" encoder (a TorchScript teacher is used frozen as it is)");
   {
-    auto data = root.object("data");
-    c.train_data = DataSourceConfig::read(data.object("train"));
-    if (data.has("val") && !data.raw("val").is_null()) c.val_data = DataSourceConfig::read(data.object("val"));
-    data.finish();
+    DataParts d = DataParts::read(root, ValData::kRead);
+    c.train_data = std::move(d.train);
+    c.val_data = std::move(d.val);
   }
   if (root.has("pretrain_2d")) {
     auto p = root.object("pretrain_2d");

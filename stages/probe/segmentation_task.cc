@@ -35,10 +35,9 @@ SegmentationConfig SegmentationConfig::read(config::ConfigObject& root, Segmenta
     model.finish();
   }
   {
-    auto data = root.object("data");
-    c.train_data = DataSourceConfig::read(data.object("train"));
-    if (data.has("val") && !data.raw("val").is_null()) c.val_data = DataSourceConfig::read(data.object("val"));
-    data.finish();
+    DataParts d = DataParts::read(root, ValData::kRead);
+    c.train_data = std::move(d.train);
+    c.val_data = std::move(d.val);
   }
   const std::string section = to_string(mode);
   if (root.has(section)) {

@@ -85,10 +85,9 @@ SmsConfig SmsConfig::read(config::ConfigObject& root) {
     model.finish();
   }
   {
-    auto data = root.object("data");
-    c.train_data = DataSourceConfig::read(data.object("train"));
-    if (data.has("val") && !data.raw("val").is_null()) c.val_data = DataSourceConfig::read(data.object("val"));
-    data.finish();
+    DataParts d = DataParts::read(root, ValData::kRead);
+    c.train_data = std::move(d.train);
+    c.val_data = std::move(d.val);
   }
   if (root.has("sms")) {
     auto s = root.object("sms");
