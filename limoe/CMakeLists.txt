@@ -54,6 +54,7 @@ list(APPEND LIMOE_CORE_SOURCES
 list(APPEND LIMOE_CORE_SOURCES
   corrupt/beam_missing.cc
   corrupt/corrupt_dataset.cc
+  corrupt/corrupt_loop.cc
   corrupt/corruption.cc
   corrupt/corruption_registry.cc
   corrupt/cross_sensor.cc
