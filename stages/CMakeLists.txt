@@ -55,6 +55,7 @@ list(APPEND LIMOE_STAGES_SOURCES
 # --- eval ---
 list(APPEND LIMOE_STAGES_SOURCES
   eval/segmentor.cc
+  eval/eval_record.cc
   eval/evaluate.cc
   eval/predict.cc
 )

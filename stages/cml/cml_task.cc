@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "ops/segment_mean.h"
+#include "stages/eval/eval_record.h"
 #include "stages/pretrain/pretrain_task.h"
 #include "stages/pretrain/superpoint_setup.h"
 #include "stages/pretrain/superpixel_pooling.h"
@@ -239,13 +240,7 @@ void CmlTask::set_train_mode(torch::nn::Module& model) {
 
 void CmlTask::measure_loadings(CmlModelImpl& m, const DataSource& source, int64_t max_scans,
                                analysis::ExpertLoading& beam, analysis::ExpertLoading& distance) const {
-  torch::NoGradGuard no_grad;
-  const bool was_training = m.is_training();
-  m.eval();
-  const int64_t n = max_scans > 0 ? std::min(max_scans, source.size()) : source.size();
-  for (int64_t i = 0; i < n; ++i) {
-    data::Scan scan = source.get(i);
-    scan.cameras.clear();
+  for_each_scan_in_eval_mode(m, source, max_scans, [&](const data::Scan& scan) {
     const at::Tensor bb = analysis::beam_bins(scan.points, scan.ring, cfg_.loadings.beam);
     const at::Tensor db = analysis::distance_bins(scan.points, cfg_.loadings.distance);
     const data::Batch one = data::collate({scan});
@@ -254,8 +249,7 @@ void CmlTask::measure_loadings(CmlModelImpl& m, const DataSource& source, int64_
     const MoEOutput mix = m.moe->forward(feats);
     beam.add(mix.gates, bb);
     distance.add(mix.gates, db);
-  }
-  if (was_training) m.train();
+  });
 }
 
 void CmlLoadingHook::after_train(Trainer& t) {

@@ -20,6 +20,7 @@
 #include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
+#include "stages/eval/eval_record.h"
 
 namespace limoe::stages {
 namespace {
@@ -240,14 +241,7 @@ nlohmann::json EvalResult::to_json() const {
   j["scans_per_second"] = seconds > 0 ? static_cast<double>(scans) / seconds : 0.0;
   if (!nets.empty()) {
     nlohmann::json by_net = nlohmann::json::object();
-    for (const auto& [name, cm] : nets) {
-      nlohmann::json n_iou = nlohmann::json::object();
-      const auto v = cm.iou();
-      for (int64_t c = 0; c < C; ++c)
-        n_iou[c < static_cast<int64_t>(class_names.size()) ? class_names[c] : std::to_string(c)] =
-            std::isnan(v[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * v[c]);
-      by_net[name] = {{"miou", 100.0 * cm.miou()}, {"accuracy", 100.0 * cm.accuracy()}, {"iou", n_iou}};
-    }
+    for (const auto& [name, cm] : nets) by_net[name] = confusion_summary(cm, class_names);
     j["nets"] = by_net;
   }
   return j;

@@ -1,12 +1,11 @@
 // SegmentationTask: probe / finetune batches, losses, the feature cache and evaluation.
 #include "stages/probe/segmentation_task.h"
 
-#include <cmath>
-#include <filesystem>
+#include <cstdio>
 #include <stdexcept>
 
 #include "backbones/registry.h"
-#include "limoe/io/atomic_file.h"
+#include "stages/eval/eval_record.h"
 #include "stages/losses/cross_entropy.h"
 #include "stages/losses/lovasz_softmax.h"
 
@@ -73,16 +72,7 @@ torch::Tensor SegmentationModelImpl::point_features(const data::Batch& batch) {
 }
 
 nlohmann::json SegmentationEval::to_json(const std::vector<std::string>& names) const {
-  nlohmann::json j;
-  const auto iou = confusion.iou();
-  nlohmann::json per = nlohmann::json::object();
-  for (size_t c = 0; c < iou.size(); ++c) {
-    const std::string name = c < names.size() ? names[c] : std::to_string(c);
-    per[name] = std::isnan(iou[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * iou[c]);
-  }
-  j["miou"] = 100.0 * confusion.miou();
-  j["accuracy"] = 100.0 * confusion.accuracy();
-  j["iou"] = per;
+  nlohmann::json j = confusion_summary(confusion, names);
   j["scans"] = scans;
   j["points"] = confusion.total();
   return j;
@@ -219,21 +209,13 @@ void SegmentationTask::set_train_mode(torch::nn::Module& model) {
 }
 
 SegmentationEval SegmentationTask::evaluate(SegmentationModelImpl& model, const DataSource& source) const {
-  torch::NoGradGuard no_grad;
-  const bool was_training = model.is_training();
-  model.eval();
   SegmentationEval e;
   e.confusion = metrics::ConfusionMatrix(num_classes_);
-  for (int64_t i = 0; i < source.size(); ++i) {
-    data::Scan scan = source.get(i);
-    if (!scan.has_labels()) throw std::runtime_error(scan.source + ": evaluation needs point labels");
-    for (auto& cam : scan.cameras) cam.image = cam.class_mask = at::Tensor();
-    const data::Batch one = data::collate({scan});
+  for_each_eval_scan(model, source, 0, [&](const data::Batch& one) {
     const torch::Tensor pred = model.head->forward(model.point_features(one)).argmax(1);
     e.confusion.update(pred, one.labels);
     ++e.scans;
-  }
-  if (was_training) model.train();
+  });
   return e;
 }
 
@@ -243,31 +225,15 @@ void SegmentationEvalHook::run(Trainer& t, const std::string& when) {
   auto* m = dynamic_cast<SegmentationModelImpl*>(&t.model());
   if (!m) return;
   const SegmentationEval e = task_.evaluate(*m, *task_.val_data());
-  nlohmann::json j = e.to_json(task_.class_names());
-  j["step"] = t.step();
-  j["epoch"] = t.step() / std::max<int64_t>(t.steps_per_epoch(), 1);
-  j["when"] = when;
-  j["mode"] = to_string(task_.config().mode);
-  last_ = j;
-  namespace fs = std::filesystem;
-  const std::string dir = t.options().work_dir;
-  io::write_text_atomically((fs::path(dir) / "eval.json").string(), j.dump(2) + "\n");
-  std::string lines;
-  const fs::path jsonl = fs::path(dir) / "eval.jsonl";
-  if (fs::exists(jsonl)) lines = io::read_file(jsonl.string());
-  lines += j.dump() + "\n";
-  io::write_text_atomically(jsonl.string(), lines);
+  last_ = write_eval_record(t, e.to_json(task_.class_names()), when, to_string(task_.config().mode));
   char buf[64];
-  std::snprintf(buf, sizeof buf, "%.2f", j["miou"].get<double>());
+  std::snprintf(buf, sizeof buf, "%.2f", last_["miou"].get<double>());
   t.log("eval (" + when + ", step " + std::to_string(t.step()) + ") on " + std::to_string(e.scans) +
         " scans: mIoU " + buf);
 }
 
 void SegmentationEvalHook::after_epoch(Trainer& t) {
-  const int64_t every = task_.config().eval_every;
-  if (every <= 0 || t.steps_per_epoch() <= 0) return;
-  const int64_t epochs_done = t.step() / t.steps_per_epoch();
-  if (epochs_done > 0 && epochs_done % every == 0 && t.step() < t.total_steps()) run(t, "epoch");
+  if (eval_due_after_epoch(t, task_.config().eval_every)) run(t, "epoch");
 }
 
 void SegmentationEvalHook::after_train(Trainer& t) { run(t, "end"); }

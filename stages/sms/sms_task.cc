@@ -9,7 +9,7 @@
 #include <stdexcept>
 
 #include "backbones/registry.h"
-#include "limoe/io/atomic_file.h"
+#include "stages/eval/eval_record.h"
 #include "stages/losses/boundary_loss.h"
 #include "stages/losses/cross_entropy.h"
 #include "stages/losses/lovasz_softmax.h"
@@ -131,16 +131,7 @@ SmsModelImpl::SmsModelImpl(const SmsConfig& cfg, int64_t num_classes, bool load_
 }
 
 nlohmann::json SmsEval::to_json(const std::vector<std::string>& class_names, const std::vector<std::string>& net_names) const {
-  nlohmann::json j;
-  const auto iou = fused.iou();
-  nlohmann::json per = nlohmann::json::object();
-  for (size_t c = 0; c < iou.size(); ++c) {
-    const std::string name = c < class_names.size() ? class_names[c] : std::to_string(c);
-    per[name] = std::isnan(iou[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * iou[c]);
-  }
-  j["miou"] = 100.0 * fused.miou();
-  j["accuracy"] = 100.0 * fused.accuracy();
-  j["iou"] = per;
+  nlohmann::json j = confusion_summary(fused, class_names);
   nlohmann::json by_net = nlohmann::json::object();
   for (size_t i = 0; i < nets.size() && i < net_names.size(); ++i)
     by_net[net_names[i]] = {{"miou", 100.0 * nets[i].miou()}, {"accuracy", 100.0 * nets[i].accuracy()}};
@@ -271,26 +262,17 @@ analysis::ExpertLoading SmsTask::make_class_loading() const {
 
 SmsEval SmsTask::evaluate(SmsModelImpl& model, const DataSource& source, analysis::ExpertLoading* by_class,
                           int64_t max_scans) const {
-  torch::NoGradGuard no_grad;
-  const bool was_training = model.is_training();
-  model.eval();
   SmsEval e;
   e.fused = metrics::ConfusionMatrix(num_classes_);
   for (size_t i = 0; i < cfg_.nets.size(); ++i) e.nets.emplace_back(num_classes_);
-  const int64_t n = max_scans > 0 ? std::min(max_scans, source.size()) : source.size();
-  for (int64_t i = 0; i < n; ++i) {
-    data::Scan scan = source.get(i);
-    if (!scan.has_labels()) throw std::runtime_error(scan.source + ": evaluation needs point labels");
-    scan.cameras.clear();
-    const data::Batch one = data::collate({scan});
+  for_each_eval_scan(model, source, max_scans, [&](const data::Batch& one) {
     const SmsForward f = forward(model, one);
     // The prediction is the fused logits' argmax (noise off in eval).
     e.fused.update(f.mix.fused.argmax(1), one.labels);
     for (size_t k = 0; k < f.point_logits.size(); ++k) e.nets[k].update(f.point_logits[k].argmax(1), one.labels);
     if (by_class) by_class->add(f.mix.gates, one.labels);
     ++e.scans;
-  }
-  if (was_training) model.train();
+  });
   return e;
 }
 
@@ -300,22 +282,10 @@ void SmsEvalHook::run(Trainer& t, const std::string& when) {
   SmsModelImpl& m = as_sms(t.model());
   analysis::ExpertLoading by_class = task_.make_class_loading();
   const SmsEval e = task_.evaluate(m, *task_.val_data(), &by_class);
-  nlohmann::json j = e.to_json(task_.class_names(), task_.config().net_names());
-  j["step"] = t.step();
-  j["epoch"] = t.step() / std::max<int64_t>(t.steps_per_epoch(), 1);
-  j["when"] = when;
-  j["mode"] = "sms";
+  const nlohmann::json j = write_eval_record(t, e.to_json(task_.class_names(), task_.config().net_names()), when, "sms");
   last_ = j;
-  namespace fs = std::filesystem;
-  const std::string dir = t.options().work_dir;
-  io::write_text_atomically((fs::path(dir) / "eval.json").string(), j.dump(2) + "\n");
-  std::string lines;
-  const fs::path jsonl = fs::path(dir) / "eval.jsonl";
-  if (fs::exists(jsonl)) lines = io::read_file(jsonl.string());
-  lines += j.dump() + "\n";
-  io::write_text_atomically(jsonl.string(), lines);
   if (when == "end")
-    analysis::write_loading(by_class, (fs::path(dir) / "loadings").string(), "sms_class",
+    analysis::write_loading(by_class, (std::filesystem::path(t.options().work_dir) / "loadings").string(), "sms_class",
                             "SMS expert loadings by class (eval gates on data.val)");
   std::string nets;
   for (const auto& [name, v] : j["nets"].items()) {
@@ -330,10 +300,7 @@ void SmsEvalHook::run(Trainer& t, const std::string& when) {
 }
 
 void SmsEvalHook::after_epoch(Trainer& t) {
-  const int64_t every = task_.config().eval_every;
-  if (every <= 0 || t.steps_per_epoch() <= 0) return;
-  const int64_t epochs_done = t.step() / t.steps_per_epoch();
-  if (epochs_done > 0 && epochs_done % every == 0 && t.step() < t.total_steps()) run(t, "epoch");
+  if (eval_due_after_epoch(t, task_.config().eval_every)) run(t, "epoch");
 }
 
 void SmsEvalHook::after_train(Trainer& t) { run(t, "end"); }
