@@ -27,24 +27,11 @@ using limoe::stages::CmlConfig;
 using limoe::stages::CmlModelImpl;
 using limoe::stages::CmlTask;
 
-CmlConfig read_cml(const nlohmann::json& j) {
-  limoe::config::ConfigObject root(j, "", "test");
-  limoe::stages::EngineConfig::read(root);
-  CmlConfig c = CmlConfig::read(root);
-  root.finish();
-  return c;
-}
+using limoe::test::engine_of;
 
-limoe::stages::EngineConfig engine_of(const nlohmann::json& j) {
-  limoe::config::ConfigObject root(j, "", "test");
-  return limoe::stages::EngineConfig::read(root);
-}
+CmlConfig read_cml(const nlohmann::json& j) { return limoe::test::read_stage_config<CmlConfig>(j); }
 
-limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) {
-  limoe::stages::BatchPlan p;
-  for (int64_t i : indices) p.items.push_back({i, static_cast<uint64_t>(100 + i)});
-  return p;
-}
+limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 100); }
 
 std::map<std::string, torch::Tensor> snapshot(const torch::nn::Module& m) {
   std::map<std::string, torch::Tensor> out;

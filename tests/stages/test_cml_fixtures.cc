@@ -83,4 +83,15 @@ nlohmann::json with_engine(nlohmann::json stage, int64_t max_steps, double lr) {
   return stage;
 }
 
+stages::EngineConfig engine_of(const nlohmann::json& j) {
+  config::ConfigObject root(j, "", "test");
+  return stages::EngineConfig::read(root);
+}
+
+stages::BatchPlan plan_of(const std::vector<int64_t>& indices, uint64_t seed_base) {
+  stages::BatchPlan p;
+  for (int64_t i : indices) p.items.push_back({i, seed_base + static_cast<uint64_t>(i)});
+  return p;
+}
+
 }  // namespace limoe::test

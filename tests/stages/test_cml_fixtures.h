@@ -5,10 +5,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "limoe/config/config.h"
 #include "stages/trainer.h"
 
 namespace limoe::test {
@@ -34,5 +36,21 @@ nlohmann::json tiny_engine_json(int64_t max_steps, double lr);
 
 // {engine keys} merged into a stage config.
 nlohmann::json with_engine(nlohmann::json stage, int64_t max_steps, double lr);
+
+// Config::read (CmlConfig, SmsConfig) of `j` after the engine's keys; any other key is an error.
+template <typename Config>
+Config read_stage_config(const nlohmann::json& j) {
+  config::ConfigObject root(j, "", "test");
+  stages::EngineConfig::read(root);
+  Config c = Config::read(root);
+  root.finish();
+  return c;
+}
+
+// The engine's keys of `j` (the stage's own keys are left unread).
+stages::EngineConfig engine_of(const nlohmann::json& j);
+
+// A batch plan of `indices`; item `i` has the seed `seed_base + i`.
+stages::BatchPlan plan_of(const std::vector<int64_t>& indices, uint64_t seed_base);
 
 }  // namespace limoe::test

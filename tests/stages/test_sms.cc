@@ -29,24 +29,11 @@ using limoe::stages::SmsConfig;
 using limoe::stages::SmsModelImpl;
 using limoe::stages::SmsTask;
 
-SmsConfig read_sms(const nlohmann::json& j) {
-  limoe::config::ConfigObject root(j, "", "test");
-  limoe::stages::EngineConfig::read(root);
-  SmsConfig c = SmsConfig::read(root);
-  root.finish();
-  return c;
-}
+using limoe::test::engine_of;
 
-limoe::stages::EngineConfig engine_of(const nlohmann::json& j) {
-  limoe::config::ConfigObject root(j, "", "test");
-  return limoe::stages::EngineConfig::read(root);
-}
+SmsConfig read_sms(const nlohmann::json& j) { return limoe::test::read_stage_config<SmsConfig>(j); }
 
-limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) {
-  limoe::stages::BatchPlan p;
-  for (int64_t i : indices) p.items.push_back({i, static_cast<uint64_t>(7 + i)});
-  return p;
-}
+limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 7); }
 
 // Slow majority vote: per group, count non-ignored labels, most votes then lowest id; none -> C.
 std::vector<int64_t> slow_majority(const at::Tensor& labels, const at::Tensor& groups, int64_t G, int64_t C) {
