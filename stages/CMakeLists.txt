@@ -39,6 +39,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   pretrain/superpoint_setup.cc
   pretrain/pretrain_task.cc
   pretrain_2d/pretrain_2d_task.cc
+  labelled_task.cc
   probe/segmentation_task.cc
 )
 

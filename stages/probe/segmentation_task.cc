@@ -79,14 +79,7 @@ nlohmann::json SegmentationEval::to_json(const std::vector<std::string>& names) 
 }
 
 SegmentationTask::SegmentationTask(SegmentationConfig cfg)
-    : cfg_(std::move(cfg)), train_(std::make_shared<DataSource>(cfg_.train_data)) {
-  if (cfg_.val_data) val_ = std::make_shared<DataSource>(*cfg_.val_data);
-  num_classes_ = cfg_.num_classes > 0 ? cfg_.num_classes : train_->label_map().num_classes();
-  if (val_ && val_->label_map().num_classes() != train_->label_map().num_classes())
-    throw std::runtime_error(cfg_.val_data->spec.root + ": data.val has " +
-                             std::to_string(val_->label_map().num_classes()) + " classes, data.train " +
-                             std::to_string(train_->label_map().num_classes()));
-}
+    : LabelledTask(cfg.train_data, cfg.val_data, cfg.num_classes), cfg_(std::move(cfg)) {}
 
 std::shared_ptr<torch::nn::Module> SegmentationTask::build_model() {
   auto m = std::make_shared<SegmentationModelImpl>(cfg_.backbone, num_classes_);

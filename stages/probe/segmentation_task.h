@@ -18,6 +18,7 @@
 #include "limoe/config/config.h"
 #include "limoe/metrics/confusion.h"
 #include "stages/augment.h"
+#include "stages/labelled_task.h"
 #include "stages/pretrain/dataset_config.h"
 #include "stages/trainer.h"
 
@@ -69,12 +70,11 @@ struct SegmentationEval {
   nlohmann::json to_json(const std::vector<std::string>& class_names) const;
 };
 
-class SegmentationTask : public Task {
+class SegmentationTask : public LabelledTask {
  public:
   explicit SegmentationTask(SegmentationConfig cfg);
 
   std::shared_ptr<torch::nn::Module> build_model() override;
-  int64_t dataset_size() const override { return train_->size(); }
   TrainBatch make_batch(const BatchPlan& plan) const override;
   LossDict compute_loss(torch::nn::Module& model, const TrainBatch& batch) override;
   NamedParameters trainable_parameters(torch::nn::Module& model) const override;
@@ -83,11 +83,7 @@ class SegmentationTask : public Task {
   // Point predictions of `model` (eval mode, no grad) on every scan of `source`, one at a time.
   SegmentationEval evaluate(SegmentationModelImpl& model, const DataSource& source) const;
 
-  int64_t num_classes() const { return num_classes_; }
   const SegmentationConfig& config() const { return cfg_; }
-  const DataSource& train_data() const { return *train_; }
-  const DataSource* val_data() const { return val_.get(); }
-  std::vector<std::string> class_names() const { return train_->label_map().class_names; }
   size_t cached_scans() const;
 
  private:
@@ -97,9 +93,6 @@ class SegmentationTask : public Task {
   };
   bool frozen() const { return cfg_.mode == SegmentationMode::kLinearProbe; }
   SegmentationConfig cfg_;
-  std::shared_ptr<DataSource> train_;
-  std::shared_ptr<DataSource> val_;
-  int64_t num_classes_ = 0;
   mutable std::mutex cache_mutex_;
   std::map<int64_t, Cached> cache_;
 };

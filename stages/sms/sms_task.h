@@ -20,6 +20,7 @@
 #include "stages/analysis/expert_loading.h"
 #include "stages/augment.h"
 #include "stages/cml/expert_net.h"
+#include "stages/labelled_task.h"
 #include "stages/moe_layer.h"
 #include "stages/pretrain/dataset_config.h"
 #include "stages/trainer.h"
@@ -90,12 +91,11 @@ struct SmsEval {
   nlohmann::json to_json(const std::vector<std::string>& class_names, const std::vector<std::string>& net_names) const;
 };
 
-class SmsTask : public Task {
+class SmsTask : public LabelledTask {
  public:
   explicit SmsTask(SmsConfig cfg);
 
   std::shared_ptr<torch::nn::Module> build_model() override;
-  int64_t dataset_size() const override { return train_->size(); }
   TrainBatch make_batch(const BatchPlan& plan) const override;
   LossDict compute_loss(torch::nn::Module& model, const TrainBatch& batch) override;
   // The config's groups first, then per net: its heads at optimizer.lr, its trunk ("<name>.backbone.")
@@ -112,18 +112,11 @@ class SmsTask : public Task {
                    int64_t max_scans = 0) const;
   analysis::ExpertLoading make_class_loading() const;
 
-  int64_t num_classes() const { return num_classes_; }
   const SmsConfig& config() const { return cfg_; }
-  const DataSource& train_data() const { return *train_; }
-  const DataSource* val_data() const { return val_.get(); }
-  std::vector<std::string> class_names() const { return train_->label_map().class_names; }
   const std::vector<std::string>& build_log() const { return build_log_; }
 
  private:
   SmsConfig cfg_;
-  std::shared_ptr<DataSource> train_;
-  std::shared_ptr<DataSource> val_;
-  int64_t num_classes_ = 0;
   std::vector<std::string> build_log_;
 };
 
