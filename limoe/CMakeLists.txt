@@ -9,6 +9,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/splits.cc
   io/atomic_file.cc
   io/progress.cc
+  io/resources.cc
   io/runtime.cc
   config/config.cc
   geometry/camera_projection.cc
@@ -72,8 +73,6 @@ list(APPEND LIMOE_CORE_SOURCES
 )
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/robustness DESTINATION share/limoe/configs
   FILES_MATCHING PATTERN "*.json")
-# robustness.cc looks up the shipped baselines in the source tree (find_robustness_baseline).
-set_source_files_properties(metrics/robustness.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # --- eval: prediction files and pictures ---
 list(APPEND LIMOE_CORE_SOURCES
@@ -90,7 +89,9 @@ target_include_directories(limoe_core PUBLIC
 target_link_libraries(limoe_core PUBLIC limoe_ops torch ${OpenCV_LIBS} nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads)
 # Path and version macros only on the files that read them: a definition on every TU would make
 # each clone folder miss the compiler cache everywhere.
-set_source_files_properties(data/label_map.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# resources.cc finds the shipped configs/ in the source tree for build-tree runs (label maps,
+# robustness baselines, the models tool).
+set_source_files_properties(io/resources.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_source_files_properties(io/runtime.cc PROPERTIES COMPILE_DEFINITIONS LIMOE_VERSION_STRING="${PROJECT_VERSION}")
 target_link_libraries(limoe_core PRIVATE ${CMAKE_DL_LIBS})
 limoe_warnings(limoe_core)

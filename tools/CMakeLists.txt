@@ -18,7 +18,4 @@ add_executable(limoe_train
 target_link_libraries(limoe_train PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed
   limoe_stages limoe_backbones limoe_core CLI11::CLI11)
 limoe_warnings(limoe_train)
-# The source tree's configs/ for runs from the build tree (only the file that reads it, for ccache).
-set_source_files_properties(command_models.cc PROPERTIES COMPILE_DEFINITIONS
-  "LIMOE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
 install(TARGETS limoe_train RUNTIME DESTINATION bin)

@@ -1,16 +1,15 @@
 // `limoe_train models`: every registered backbone with its parameter count, for the paper-size
 // base configs (default), their tiny versions, or every net a given config builds.
-#include <cstdlib>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <stdexcept>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
+#include "limoe/io/resources.h"
 #include "tools/commands.h"
 
 namespace limoe::tools {
@@ -32,25 +31,10 @@ struct NetRow {
   nlohmann::json cfg;
 };
 
-std::string exe_dir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
-  if (n <= 0) return {};
-  buf[n] = '\0';
-  return fs::path(buf).parent_path().string();
-}
-
-// The folder that holds configs/: the working folder's, the source tree's (build tree runs) or
-// the installed share/limoe/configs, in that order; LIMOE_CONFIG_DIR overrides them all.
+// The folder that holds configs/: $LIMOE_CONFIG_DIR, the working folder's, the source tree's
+// (build tree runs) or the installed share/limoe/configs, in that order (io::resource_dirs).
 fs::path configs_dir() {
-  std::vector<fs::path> tried;
-  if (const char* env = std::getenv("LIMOE_CONFIG_DIR"); env && *env) tried.emplace_back(env);
-  tried.emplace_back("configs");
-#ifdef LIMOE_SOURCE_DIR
-  tried.push_back(fs::path(LIMOE_SOURCE_DIR) / "configs");
-#endif
-  if (const std::string exe = exe_dir(); !exe.empty())
-    tried.push_back(fs::path(exe) / ".." / "share" / "limoe" / "configs");
+  const std::vector<fs::path> tried = io::resource_dirs("", "LIMOE_CONFIG_DIR", /*working_dir=*/true);
   for (const auto& d : tried)
     if (fs::is_directory(d / "_base_" / "models")) return d;
   std::string list;

@@ -3,15 +3,14 @@
 
 #include <ATen/ATen.h>
 #include <nlohmann/json.hpp>
-#include <unistd.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
 
 #include "limoe/data/file_bytes.h"
+#include "limoe/io/resources.h"
 
 namespace limoe::data {
 namespace {
@@ -28,25 +27,6 @@ int64_t parse_raw_id(const std::string& key, const std::string& origin) {
       !std::all_of(key.begin(), key.end(), [](char c) { return c >= '0' && c <= '9'; }))
     fail(origin, "map key '" + key + "' is not a non-negative decimal raw id");
   return std::stoll(key);
-}
-
-std::string exe_dir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
-  if (n <= 0) return {};
-  buf[n] = '\0';
-  return fs::path(buf).parent_path().string();
-}
-
-std::vector<fs::path> search_dirs() {
-  std::vector<fs::path> dirs;
-  if (const char* env = std::getenv("LIMOE_LABEL_MAP_DIR"); env && *env) dirs.emplace_back(env);
-#ifdef LIMOE_SOURCE_DIR
-  dirs.push_back(fs::path(LIMOE_SOURCE_DIR) / "configs" / "label_maps");
-#endif
-  const std::string exe = exe_dir();
-  if (!exe.empty()) dirs.push_back(fs::path(exe) / ".." / "share" / "limoe" / "configs" / "label_maps");
-  return dirs;
 }
 
 bool looks_like_path(const std::string& s) {
@@ -187,18 +167,8 @@ LabelMap LabelMap::load(const std::string& name_or_path) {
   if (looks_like_path(name_or_path)) {
     file = name_or_path;
   } else {
-    std::string tried;
-    for (const auto& dir : search_dirs()) {
-      const fs::path candidate = dir / (name_or_path + ".json");
-      std::error_code ec;
-      if (fs::is_regular_file(candidate, ec)) {
-        file = candidate;
-        break;
-      }
-      tried += (tried.empty() ? "" : ", ") + candidate.string();
-    }
-    if (file.empty())
-      throw std::runtime_error("label map '" + name_or_path + "' not found (looked in " + tried + ")");
+    file = io::find_resource_file(io::resource_dirs("label_maps", "LIMOE_LABEL_MAP_DIR"), {name_or_path + ".json"},
+                                  "label map '" + name_or_path + "'");
   }
   return from_json_text(read_file_text(file.string(), "label map"), file.string());
 }

@@ -6,15 +6,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <numeric>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 
-#include <unistd.h>
+#include "limoe/io/resources.h"
 
 namespace limoe::metrics {
 namespace {
@@ -105,31 +103,13 @@ RobustnessBaseline load_robustness_baseline(const std::string& path) {
 }
 
 std::string find_robustness_baseline(const std::string& name_or_path) {
-  namespace fs = std::filesystem;
   if (name_or_path.empty()) throw std::invalid_argument("robustness baseline: empty name");
   const bool is_path = name_or_path.find('/') != std::string::npos ||
                        (name_or_path.size() > 5 && name_or_path.substr(name_or_path.size() - 5) == ".json");
   if (is_path) return name_or_path;
-  std::vector<fs::path> dirs;
-  if (const char* env = std::getenv("LIMOE_ROBUSTNESS_DIR"); env && *env) dirs.emplace_back(env);
-#ifdef LIMOE_SOURCE_DIR
-  dirs.push_back(fs::path(LIMOE_SOURCE_DIR) / "configs" / "robustness");
-#endif
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
-  if (n > 0) {
-    buf[n] = 0;
-    dirs.push_back(fs::path(buf).parent_path().parent_path() / "share" / "limoe" / "configs" / "robustness");
-  }
-  std::string tried;
-  for (const auto& dir : dirs)
-    for (const std::string& file : {name_or_path + ".json", "baseline_" + name_or_path + ".json"}) {
-      const fs::path candidate = dir / file;
-      std::error_code ec;
-      if (fs::is_regular_file(candidate, ec)) return candidate.string();
-      tried += (tried.empty() ? "" : ", ") + candidate.string();
-    }
-  throw std::runtime_error("robustness baseline '" + name_or_path + "' not found (looked in " + tried + ")");
+  return io::find_resource_file(io::resource_dirs("robustness", "LIMOE_ROBUSTNESS_DIR"),
+                                {name_or_path + ".json", "baseline_" + name_or_path + ".json"},
+                                "robustness baseline '" + name_or_path + "'");
 }
 
 std::string default_robustness_baseline(const std::string& benchmark) {

@@ -10,6 +10,7 @@ list(APPEND LIMOE_TEST_SOURCES
   geometry/test_image_pairing.cc
   geometry/test_superpixels.cc
   io/test_io.cc
+  io/test_resources.cc
   metrics/test_confusion.cc
 )
 # --- readers ---
