@@ -21,6 +21,15 @@ NamedParameters Task::trainable_parameters(torch::nn::Module& model) const {
   return out;
 }
 
+NamedParameters trainable_parameters_except(torch::nn::Module& model, const std::string& frozen_prefix) {
+  NamedParameters out;
+  for (const auto& p : model.named_parameters(true)) {
+    if (p.key().rfind(frozen_prefix, 0) == 0) continue;
+    if (p.value().requires_grad()) out.emplace_back(p.key(), p.value());
+  }
+  return out;
+}
+
 TrainConfig TrainConfig::read(config::ConfigObject obj) {
   TrainConfig c;
   c.epochs = obj.get<int64_t>("epochs", c.epochs);

@@ -53,6 +53,10 @@ class Task {
   virtual void set_train_mode(torch::nn::Module& model) { model.train(); }
 };
 
+// What a stage with a frozen part returns from trainable_parameters: the parameters with
+// requires_grad whose dotted name does not start with `frozen_prefix` (e.g. "image_encoder.").
+NamedParameters trainable_parameters_except(torch::nn::Module& model, const std::string& frozen_prefix);
+
 // "train": {"epochs", "max_steps", "batch_size", "num_workers", "prefetch", "seed", "shuffle",
 //           "log_every", "checkpoint": {"every", "at_end", "keep_last"}}
 struct CheckpointConfig {

@@ -100,9 +100,8 @@ CmlModelImpl::CmlModelImpl(const CmlConfig& cfg, bool load_weights, std::vector<
 }
 
 CmlTask::CmlTask(CmlConfig cfg)
-    : cfg_(std::move(cfg)),
-      data_(std::make_shared<DataSource>(cfg_.train_data)),
-      cache_(make_superpixel_cache(cfg_.superpixel_cache, cfg_.pairing)),
+    : SuperpointTask(cfg.train_data, cfg.superpixel_cache, cfg.pairing),
+      cfg_(std::move(cfg)),
       beam_(make_beam_loading()),
       distance_(make_distance_loading()) {}
 
@@ -224,12 +223,7 @@ LossDict CmlTask::compute_loss(torch::nn::Module& model, const TrainBatch& batch
 }
 
 NamedParameters CmlTask::trainable_parameters(torch::nn::Module& model) const {
-  NamedParameters out;
-  for (const auto& p : model.named_parameters(true)) {
-    if (p.key().rfind("experts.", 0) == 0) continue;
-    if (p.value().requires_grad()) out.emplace_back(p.key(), p.value());
-  }
-  return out;
+  return trainable_parameters_except(model, "experts.");
 }
 
 void CmlTask::set_train_mode(torch::nn::Module& model) {

@@ -21,6 +21,7 @@
 #include "stages/moe_layer.h"
 #include "stages/pretrain/dataset_config.h"
 #include "stages/pretrain/superpixel_cache.h"
+#include "stages/pretrain/superpoint_setup.h"
 #include "stages/trainer.h"
 
 namespace limoe::stages {
@@ -87,12 +88,11 @@ struct CmlForward {
   int64_t kept = 0;
 };
 
-class CmlTask : public Task {
+class CmlTask : public SuperpointTask {
  public:
   explicit CmlTask(CmlConfig cfg);
 
   std::shared_ptr<torch::nn::Module> build_model() override;
-  int64_t dataset_size() const override { return data_->size(); }
   TrainBatch make_batch(const BatchPlan& plan) const override;
   LossDict compute_loss(torch::nn::Module& model, const TrainBatch& batch) override;
   NamedParameters trainable_parameters(torch::nn::Module& model) const override;
@@ -112,15 +112,11 @@ class CmlTask : public Task {
   analysis::ExpertLoading make_distance_loading() const;
 
   const CmlConfig& config() const { return cfg_; }
-  const DataSource& data() const { return *data_; }
-  SuperpixelCache& superpixel_cache() const { return *cache_; }
   // Messages of the last build_model (what each part loaded).
   const std::vector<std::string>& build_log() const { return build_log_; }
 
  private:
   CmlConfig cfg_;
-  std::shared_ptr<DataSource> data_;
-  std::unique_ptr<SuperpixelCache> cache_;
   analysis::ExpertLoading beam_, distance_;
   std::vector<std::string> build_log_;
 };

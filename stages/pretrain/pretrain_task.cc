@@ -128,9 +128,7 @@ TrainBatch collate_pretrain(std::vector<PretrainItem> items) {
 }
 
 PretrainTask::PretrainTask(PretrainConfig cfg)
-    : cfg_(std::move(cfg)),
-      data_(std::make_shared<DataSource>(cfg_.train_data)),
-      cache_(make_superpixel_cache(cfg_.superpixel_cache, cfg_.pairing)) {}
+    : SuperpointTask(cfg.train_data, cfg.superpixel_cache, cfg.pairing), cfg_(std::move(cfg)) {}
 
 std::shared_ptr<torch::nn::Module> PretrainTask::build_model() {
   return std::make_shared<PretrainModelImpl>(cfg_.backbone, cfg_.image_encoder, cfg_.embed_dim);
@@ -201,12 +199,7 @@ LossDict PretrainTask::compute_loss(torch::nn::Module& model, const TrainBatch& 
 }
 
 NamedParameters PretrainTask::trainable_parameters(torch::nn::Module& model) const {
-  NamedParameters out;
-  for (const auto& p : model.named_parameters(true)) {
-    if (p.key().rfind("image_encoder.", 0) == 0) continue;
-    if (p.value().requires_grad()) out.emplace_back(p.key(), p.value());
-  }
-  return out;
+  return trainable_parameters_except(model, "image_encoder.");
 }
 
 void PretrainTask::set_train_mode(torch::nn::Module& model) {

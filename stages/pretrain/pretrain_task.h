@@ -20,6 +20,7 @@
 #include "stages/pretrain/dataset_config.h"
 #include "stages/pretrain/heads.h"
 #include "stages/pretrain/superpixel_cache.h"
+#include "stages/pretrain/superpoint_setup.h"
 #include "stages/trainer.h"
 
 namespace limoe::stages {
@@ -81,12 +82,11 @@ struct PretrainForward {
 PretrainForward pretrain_forward(PretrainModelImpl& model, const TrainBatch& batch, double temperature,
                                  losses::ContrastiveForm form);
 
-class PretrainTask : public Task {
+class PretrainTask : public SuperpointTask {
  public:
   explicit PretrainTask(PretrainConfig cfg);
 
   std::shared_ptr<torch::nn::Module> build_model() override;
-  int64_t dataset_size() const override { return data_->size(); }
   TrainBatch make_batch(const BatchPlan& plan) const override;
   LossDict compute_loss(torch::nn::Module& model, const TrainBatch& batch) override;
   NamedParameters trainable_parameters(torch::nn::Module& model) const override;
@@ -96,13 +96,9 @@ class PretrainTask : public Task {
   PretrainForward forward(PretrainModelImpl& model, const TrainBatch& batch) const;
 
   const PretrainConfig& config() const { return cfg_; }
-  const DataSource& data() const { return *data_; }
-  SuperpixelCache& superpixel_cache() const { return *cache_; }
 
  private:
   PretrainConfig cfg_;
-  std::shared_ptr<DataSource> data_;
-  std::unique_ptr<SuperpixelCache> cache_;
 };
 
 // One scan ready for stage 1: points augmented, one view per camera (superpixels, pairs).

@@ -1,4 +1,4 @@
-// The SLIC / contrastive keys, the superpixel cache and keyed scans of stage 1 and CML.
+// The SLIC / contrastive keys, the SuperpointTask base and keyed scans of stage 1 and CML.
 #include "stages/pretrain/superpoint_setup.h"
 
 #include <exception>
@@ -36,10 +36,10 @@ void read_superpoint_keys(config::ConfigObject& p, double& temperature, losses::
   superpixel_cache = p.get<std::string>("superpixel_cache", superpixel_cache);
 }
 
-std::unique_ptr<SuperpixelCache> make_superpixel_cache(const std::string& folder,
-                                                       const geometry::PairingOptions& pairing) {
-  return std::make_unique<SuperpixelCache>(folder, pairing.superpixels, pairing.height, pairing.width);
-}
+SuperpointTask::SuperpointTask(const DataSourceConfig& train, const std::string& cache_folder,
+                               const geometry::PairingOptions& pairing)
+    : data_(std::make_shared<DataSource>(train)),
+      cache_(std::make_unique<SuperpixelCache>(cache_folder, pairing.superpixels, pairing.height, pairing.width)) {}
 
 data::Scan keyed_scan(const DataSource& source, int64_t index) {
   data::Scan scan = source.get(index);

@@ -1,5 +1,6 @@
 // The superpixel and data set-up that stage 1 (PretrainTask) and CML (CmlTask) share: the SLIC
-// and contrastive keys of their config section, the superpixel cache and the keyed scan.
+// and contrastive keys of their config section, their Task base (data.train + the superpixel
+// cache) and the keyed scan.
 // Not for: the "image" block (stage 1 reads flip and normalisation, CML only the size) or batches.
 #pragma once
 
@@ -11,6 +12,7 @@
 #include "stages/losses/contrastive_loss.h"
 #include "stages/pretrain/dataset_config.h"
 #include "stages/pretrain/superpixel_cache.h"
+#include "stages/trainer.h"
 
 namespace limoe::stages {
 
@@ -24,9 +26,21 @@ geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj);
 void read_superpoint_keys(config::ConfigObject& section, double& temperature, losses::ContrastiveForm& form,
                           geometry::PairingOptions& pairing, std::string& superpixel_cache);
 
-// The cache of the SLIC segments at the network image size of `pairing` ("" = memory only).
-std::unique_ptr<SuperpixelCache> make_superpixel_cache(const std::string& folder,
-                                                       const geometry::PairingOptions& pairing);
+// The Task base of stage 1 and CML: data.train and the cache of its SLIC segments at the network
+// image size of `pairing` (`cache_folder` "" = memory only).
+class SuperpointTask : public Task {
+ public:
+  int64_t dataset_size() const override { return data_->size(); }
+  const DataSource& data() const { return *data_; }
+  SuperpixelCache& superpixel_cache() const { return *cache_; }
+
+ protected:
+  SuperpointTask(const DataSourceConfig& train, const std::string& cache_folder,
+                 const geometry::PairingOptions& pairing);
+
+  std::shared_ptr<DataSource> data_;
+  std::unique_ptr<SuperpixelCache> cache_;
+};
 
 // Scan `index` of `source` with its id set (the cache keys superpixels by scan id).
 data::Scan keyed_scan(const DataSource& source, int64_t index);
