@@ -1,7 +1,5 @@
 // Image encoders: a TorchScript file made by python3-torch at test time (outputs compared with
 // Python's own), and the built-in small CNN.
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 #include <torch/script.h>
 #include <torch/torch.h>
@@ -12,6 +10,9 @@
 #include "backbones/image_encoder.h"
 #include "backbones/image_encoder_torchscript.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 

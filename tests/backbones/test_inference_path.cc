@@ -1,8 +1,6 @@
 // The in-place inference path of the nets (eval mode with autograd off: BN, activations and
 // residual adds overwrite the layers' own fresh outputs) against the out-of-place path the same
 // nets take in eval mode with autograd on.
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -11,6 +9,9 @@
 
 #include "backbones/registry.h"
 #include "tests/backbones/test_scene.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 

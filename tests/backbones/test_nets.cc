@@ -1,7 +1,5 @@
 // The three nets at tiny width on small ray-cast scans: output contract, views, gradients,
 // save/load, point-order equivariance, batch independence, and overfitting one scan.
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -11,6 +9,9 @@
 #include "backbones/registry.h"
 #include "tests/backbones/test_scene.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 using limoe::test::kSceneClasses;

@@ -1,7 +1,5 @@
 // A tiny-width net of each kind overfits one synthetic-world scan (mIoU >= 0.9 within a fixed
 // step budget), evaluated in eval mode. LIMOE_TEST_VERBOSE=1 prints mIoU every 20 steps.
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -11,6 +9,9 @@
 #include "backbones/registry.h"
 #include "limoe/data/synthetic_world.h"
 #include "tests/backbones/test_scene.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 using limoe::test::TestScan;

@@ -1,7 +1,5 @@
 // Paper-size parameter counts (DESIGN.md section 6, per component from UPSTREAM.md), the
 // registry and the strict config readers. No forward pass here.
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -12,6 +10,9 @@
 #include "limoe/config/config.h"
 #include "tests/backbones/test_scene.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 

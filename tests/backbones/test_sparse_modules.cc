@@ -1,10 +1,11 @@
 // SparseTensor cache and SparseConv3d (+ transposed) against dense torch conv3d references.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include "backbones/sparse_modules.h"
 #include "backbones/sparse_tensor.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 

@@ -1,7 +1,5 @@
 // The voxel view: cylindrical / cubic coordinates, per-scan minimum, mean and first features,
 // checked point by point against a direct computation.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include <cmath>
@@ -9,6 +7,9 @@
 #include <tuple>
 
 #include "backbones/voxel_view.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace bb = limoe::backbones;
 

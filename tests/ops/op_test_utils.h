@@ -6,12 +6,13 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
-#include <catch2/catch.hpp>
-
 #include <cstring>
 #include <functional>
 #include <string>
 #include <vector>
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace limoe::test {
 

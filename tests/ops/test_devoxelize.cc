@@ -2,13 +2,14 @@
 // cases, central-difference gradients and thread-count determinism.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "ops/devoxelize.h"
 #include "ops/voxelize.h"
 #include "tests/ops/op_test_utils.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

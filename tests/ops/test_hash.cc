@@ -1,7 +1,5 @@
 // ops/hash: packed keys round-trip and sort like (b, x, y, z); the open-addressing table agrees
 // with std::unordered_map; the radix sort agrees with std::sort.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
 #include <random>
 #include <tuple>
@@ -9,6 +7,9 @@
 
 #include "ops/hash/coord_hash.h"
 #include "ops/hash/sort_keys.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace hash = limoe::ops::hash;
 

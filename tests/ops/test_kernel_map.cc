@@ -2,8 +2,6 @@
 // input), reverse() against the transposed build, errors, determinism.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <array>
 #include <set>
 #include <tuple>
@@ -11,6 +9,9 @@
 #include "ops/kernel_map.h"
 #include "ops/voxelize.h"
 #include "tests/ops/op_test_utils.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -2,14 +2,15 @@
 // points with known pixels, and the real SemanticKITTI scan (all 64 rings land on 64 rows).
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <fstream>
 
 #include "ops/range_project.h"
 #include "tests/ops/op_test_utils.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

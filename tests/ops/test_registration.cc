@@ -3,13 +3,14 @@
 #include <ATen/ATen.h>
 #include <ATen/core/dispatch/Dispatcher.h>
 
-#include <catch2/catch.hpp>
-
 #include <sstream>
 
 #include "ops/cpu/kernels.h"
 #include "ops/ops.h"
 #include "tests/ops/op_test_utils.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

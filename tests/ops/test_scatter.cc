@@ -2,14 +2,15 @@
 // ties, central-difference gradients and thread-count determinism.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <limits>
 
 #include "ops/scatter_reduce.h"
 #include "ops/segment_mean.h"
 #include "tests/ops/op_test_utils.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -3,12 +3,13 @@
 // float and double), gradients vs central differences, determinism, errors.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "ops/kernel_map.h"
 #include "ops/sparse_conv.h"
 #include "ops/voxelize.h"
 #include "tests/ops/op_test_utils.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,8 +1,6 @@
 // limoe::voxelize against sort-unique of floor(p / s) in a slow loop, on random and real scans.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <array>
 #include <cmath>
 #include <fstream>
@@ -12,6 +10,9 @@
 #include "ops/voxelize.h"
 #include "tests/ops/op_test_utils.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,7 +1,5 @@
 // Expert-loading analysis: beam bins from rings and from elevation angles, distance bins at the
 // edges, share/load against hand-computed sums, the CSV text, and the PNG chart.
-#include <catch2/catch.hpp>
-
 #include <ATen/ATen.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -13,6 +11,9 @@
 #include "limoe/data/synthetic_world.h"
 #include "stages/analysis/expert_loading.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 namespace an = limoe::stages::analysis;

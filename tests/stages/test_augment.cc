@@ -1,10 +1,11 @@
 // Augmentations against hand-computed transforms, draw frequencies, seeding, and the camera
 // invariant (a transformed point projects where the original did).
-#include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "stages/augment.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

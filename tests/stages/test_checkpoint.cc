@@ -1,7 +1,5 @@
 // Checkpoint files: round trip of every field, atomic replacement, clear errors for truncated,
 // corrupt and foreign files, optimizer state fit; init_from prefix maps and strict key reports.
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 
@@ -10,6 +8,9 @@
 #include "stages/init_from.h"
 #include "stages/optimizer.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -2,8 +2,6 @@
 // a few training steps on the synthetic world (loss finite and falling, frozen experts unchanged,
 // student and MoE trained, gates recorded per beam and distance), expert subsets and strategies,
 // three identical MinkUNet experts, config errors, and `analyze` on the run.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include <cmath>
@@ -19,6 +17,9 @@
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,13 +1,14 @@
 // Data loader: order independent of the worker count, per-epoch permutations, rank shards that
 // tile the global batch, the prefetch bound, error propagation, starting mid-epoch.
-#include <catch2/catch.hpp>
-
 #include <atomic>
 #include <cmath>
 #include <set>
 #include <thread>
 
 #include "stages/data_loader.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

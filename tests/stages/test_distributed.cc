@@ -1,7 +1,5 @@
 // Data parallel: 2 processes with batch b reach the weights of 1 process with batch 2b, through
 // the launcher (TCPStore) and through a FileStore; a failing rank fails the launch.
-#include <catch2/catch.hpp>
-
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +10,9 @@
 #include "stages/distributed.h"
 #include "stages/launcher.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

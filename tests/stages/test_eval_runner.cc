@@ -2,8 +2,6 @@
 // probe evaluated on the synthetic world equals counts made here from its logits; the robustness
 // run over a corrupted copy against CE/RR recomputed from the per-set mIoUs; infer's .label files
 // equal the argmax; bad input (class count, truncated scan, label count) names the file.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include <filesystem>
@@ -24,6 +22,9 @@
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,8 +1,6 @@
 // load_segmentor: probe, finetune and SMS checkpoints trained a few steps on the synthetic world
 // load back with the stage told from the config and give the in-memory model's logits exactly;
 // missing, truncated, corrupt and non-segmentor checkpoints are errors naming the file.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include <filesystem>
@@ -19,6 +17,9 @@
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

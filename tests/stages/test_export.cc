@@ -1,8 +1,6 @@
 // TorchScript export: the scripted module's logits equal the native model's (max abs <= 1e-4) for
 // each single-view net and SMS ensembles, on scans of sizes the export never saw (1, 37, 5000,
 // the real nuScenes sweep); save/load round trip with metadata; input errors.
-#include <catch2/catch.hpp>
-
 #include <torch/script.h>
 #include <torch/torch.h>
 
@@ -17,6 +15,9 @@
 #include "stages/probe/segmentation_task.h"
 #include "stages/sms/sms_task.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,8 +1,6 @@
 // export_model from real checkpoints: an SMS run (range + voxel + point) and a probe run, each
 // trained two steps on the synthetic world, exported and reloaded with torch::jit::load, give
 // load_segmentor's logits on every scan (one scan per call); bad checkpoints name the file.
-#include <catch2/catch.hpp>
-
 #include <torch/script.h>
 #include <torch/torch.h>
 
@@ -17,6 +15,9 @@
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

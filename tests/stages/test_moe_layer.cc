@@ -6,13 +6,14 @@
 
 #include <torch/torch.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <functional>
 #include <map>
 #include <string>
 #include <vector>
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

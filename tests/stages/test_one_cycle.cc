@@ -1,10 +1,11 @@
 // OneCycle against its closed form (DESIGN.md 7.1), written out here independently.
-#include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "stages/one_cycle.h"
 #include "stages/optimizer.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

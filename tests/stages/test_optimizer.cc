@@ -1,10 +1,11 @@
 // AdamW with parameter groups against a scalar reference of the decoupled-decay update, group
 // assignment by prefix, config strictness, gradient clipping against the hand-computed norm.
-#include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "stages/optimizer.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

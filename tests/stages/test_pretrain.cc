@@ -1,8 +1,6 @@
 // Stage 1 (image-to-LiDAR): superpixel pooling against a hand-computed example, the batch's global
 // superpixel ids, the superpixel cache, one step on the real nuScenes keyframe (6 cameras), all
 // three nets on the synthetic world, falling loss and a bit-identical resume.
-#include <catch2/catch.hpp>
-
 #include <ATen/ATen.h>
 
 #include <array>
@@ -22,6 +20,9 @@
 #include "stages/pretrain/superpixel_pooling.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

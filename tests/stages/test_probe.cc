@@ -1,8 +1,6 @@
 // Linear probing and fine-tuning: only the head's parameters change in a probe (backbone weights
 // and BN buffers bitwise equal, with and without the feature cache), everything trains in a
 // fine-tune, the evaluation's mIoU/accuracy against counts made here, and config errors.
-#include <catch2/catch.hpp>
-
 #include <ATen/ATen.h>
 
 #include <filesystem>
@@ -14,6 +12,9 @@
 #include "stages/probe/segmentation_task.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,8 +1,6 @@
 // SMS (stage 3): projected labels against slow loops, the total loss against its parts computed
 // separately, a few training steps (loss falling, parameter groups, evaluation and class loadings),
 // eval-mode rules (no noise, prediction = fused argmax), subsets, voxel + point mode, strategies.
-#include <catch2/catch.hpp>
-
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -21,6 +19,9 @@
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

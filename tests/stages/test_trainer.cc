@@ -1,7 +1,5 @@
 // The trainer on a tiny seeded regression task: hook order, falling loss, logs, checkpoints,
 // bit-identical resume against an uninterrupted run, init_from, errors.
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <sstream>
 
@@ -10,6 +8,9 @@
 #include "stages/trainer.h"
 #include "tests/stages/engine_fixtures.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

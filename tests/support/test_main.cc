@@ -5,9 +5,10 @@
 #include <torch/types.h>
 #include <torch/utils.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/io/process_setup.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 int main(int argc, char* argv[]) {
   limoe::io::prepare_process(argv);
   at::set_num_threads(2);

@@ -1,9 +1,11 @@
 // Config composition (_base_, overrides, _delete_) and strict typed reading.
-#include <catch2/catch.hpp>
 #include <fstream>
 
 #include "limoe/config/config.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 void write(const std::filesystem::path& p, const std::string& text) {

@@ -3,8 +3,6 @@
 // to the in-memory corruption, progress and the manifest.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 
@@ -14,6 +12,9 @@
 #include "limoe/data/point_file.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 using namespace limoe::corrupt;  // NOLINT: test file

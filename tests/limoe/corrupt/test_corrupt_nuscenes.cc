@@ -3,8 +3,6 @@
 // with the same seed; lidarseg files keep raw ids (corrupted points: the ignore id); the manifest.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
@@ -17,6 +15,9 @@
 #include "limoe/data/synthetic_world.h"
 #include "limoe/io/atomic_file.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 

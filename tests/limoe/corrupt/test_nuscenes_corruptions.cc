@@ -3,8 +3,6 @@
 // (ground below z = -1.4 m, boxes of "car" near the sensor, "manmade" elsewhere).
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <set>
 
 #include "limoe/corrupt/beam_missing.h"
@@ -15,6 +13,9 @@
 #include "limoe/data/point_file.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using namespace limoe::corrupt;  // NOLINT: test file
 

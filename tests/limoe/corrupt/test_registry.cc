@@ -2,10 +2,11 @@
 // points are ignore and whose other points come unchanged from the input; determinism per seed.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/corrupt/corruption_registry.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using namespace limoe::corrupt;  // NOLINT: test file
 

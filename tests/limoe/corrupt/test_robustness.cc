@@ -1,11 +1,12 @@
 // mCE / mRR: the paper's "Random" row and Robo3D's MinkUNet-18 self-consistency, hand-computed
 // CE/RR, and baseline-file errors.
-#include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "limoe/metrics/robustness.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using limoe::metrics::compute_robustness;
 using limoe::metrics::load_robustness_baseline;

@@ -2,8 +2,6 @@
 // beam missing, cross-sensor, crosstalk, motion blur, incomplete echo.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -14,6 +12,9 @@
 #include "limoe/corrupt/incomplete_echo.h"
 #include "limoe/corrupt/motion_blur.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using namespace limoe::corrupt;  // NOLINT: test file
 using limoe::test::kitti_context;

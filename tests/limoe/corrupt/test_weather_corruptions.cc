@@ -2,8 +2,6 @@
 // calibration reader and the ground/laser model helpers, against hand-computed references.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -16,6 +14,9 @@
 #include "limoe/corrupt/snow_particles.h"
 #include "limoe/corrupt/wet_ground.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using namespace limoe::corrupt;  // NOLINT: test file
 using limoe::test::kitti_context;

@@ -1,8 +1,6 @@
 // Bad input (issue item 9): every kind fails with an exception naming the file and the problem.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <fstream>
 #include <filesystem>
@@ -16,6 +14,9 @@
 #include "limoe/data/point_file.h"
 #include "tests/limoe/data/reader_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 using Catch::Contains;

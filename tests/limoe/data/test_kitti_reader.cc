@@ -2,8 +2,6 @@
 // small layout written here; calibration, projection into image_2, palette PNGs, ring recovery.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -16,6 +14,9 @@
 #include "limoe/geometry/camera_projection.h"
 #include "tests/limoe/data/reader_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 using limoe::data::Camera;

@@ -1,11 +1,12 @@
 // Label maps: the shipped JSON maps against the upstream YAML tables, lookups, and bad maps.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/data/label_map.h"
 #include "tests/limoe/data/reader_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using Catch::Contains;
 using limoe::data::LabelMap;

@@ -4,8 +4,6 @@
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 
@@ -16,6 +14,9 @@
 #include "limoe/geometry/camera_projection.h"
 #include "tests/limoe/data/reader_test_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 using Catch::Contains;

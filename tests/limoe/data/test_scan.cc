@@ -1,9 +1,10 @@
 // Scan validation and batch collation against hand-built scans.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/data/scan.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

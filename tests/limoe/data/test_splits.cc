@@ -1,10 +1,12 @@
 // Label-efficient splits: every k-th scan, and their files read back.
-#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
 
 #include "limoe/data/splits.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 std::vector<std::string> make_ids(int n) {

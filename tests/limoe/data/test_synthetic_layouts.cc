@@ -3,7 +3,6 @@
 // LiDAR points that land on their class in the masks (nuScenes: through the ego-motion chain).
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -19,6 +18,9 @@
 #include "limoe/io/atomic_file.h"
 #include "tests/limoe/data/test_synthetic_support.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

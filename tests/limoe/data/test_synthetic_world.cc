@@ -3,8 +3,6 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <set>
 
@@ -16,6 +14,9 @@
 #include "limoe/data/synthetic_tracer.h"
 #include "limoe/data/synthetic_world.h"
 #include "tests/limoe/data/test_synthetic_support.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 

@@ -1,9 +1,10 @@
 // Camera projection against points placed by hand on known pixels.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/geometry/camera_projection.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 limoe::data::Camera front_camera() {

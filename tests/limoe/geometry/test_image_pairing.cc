@@ -1,9 +1,10 @@
 // Stage-1 camera views: pairs land on the right resized pixels; flipping keeps them consistent.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/geometry/image_pairing.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace {
 limoe::data::Scan scan_with_camera() {

@@ -1,9 +1,10 @@
 // SLIC superpixels: segment count near the target, ids consecutive, edges of flat regions respected.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
-
 #include "limoe/geometry/superpixels.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 TEST_CASE("SLIC gives about the target count of consecutive segments that follow colour edges", "[geometry][slic]") {
   // Left half red, right half blue, 224x448 (the stage-1 image size).

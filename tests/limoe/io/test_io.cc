@@ -1,11 +1,13 @@
 // Atomic writes and progress output.
-#include <catch2/catch.hpp>
 #include <filesystem>
 #include <sstream>
 
 #include "limoe/io/atomic_file.h"
 #include "limoe/io/progress.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 TEST_CASE("atomic writes replace the file whole and leave no temp file", "[io]") {
   auto dir = limoe::test::scratch_dir("atomic");

@@ -1,7 +1,5 @@
 // Prediction files: the label map inverse against semantic-kitti-api's learning_map_inv and the
 // nuScenes category indices, .label files read back through the KITTI reader, PLY header and body.
-#include <catch2/catch.hpp>
-
 #include <ATen/ATen.h>
 
 #include <cstring>
@@ -14,6 +12,9 @@
 #include "limoe/io/atomic_file.h"
 #include "limoe/io/prediction_files.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 

@@ -2,8 +2,6 @@
 // checked against hand-written paths, first-match lookup in scratch folders, and error messages.
 #include <ATen/core/Tensor.h>  // before Catch: c10's CHECK macro must not replace Catch's
 
-#include <catch2/catch.hpp>
-
 #include <unistd.h>
 
 #include <cstdlib>
@@ -15,6 +13,9 @@
 #include "limoe/io/atomic_file.h"
 #include "limoe/io/resources.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 

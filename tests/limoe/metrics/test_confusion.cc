@@ -1,10 +1,12 @@
 // ConfusionMatrix against counts worked out by hand.
 #include <ATen/ATen.h>
 
-#include <catch2/catch.hpp>
 #include <cmath>
 
 #include "limoe/metrics/confusion.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 using limoe::metrics::ConfusionMatrix;
 

@@ -1,7 +1,5 @@
 // Pictures: palettes (published tables), error colours against a hand example, BEV pixels
 // where the points are (decoded back from the PNG with OpenCV), painter's order by height.
-#include <catch2/catch.hpp>
-
 #include <ATen/ATen.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -13,6 +11,9 @@
 #include "limoe/viz/bev.h"
 #include "limoe/viz/palette.h"
 #include "tests/support/fixtures.h"
+
+// Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
+#include <catch2/catch.hpp>
 
 namespace fs = std::filesystem;
 
