@@ -26,6 +26,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/json_records.cc
   data/kitti_calib.cc
   data/kitti_reader.cc
+  data/kitti_flat_reader.cc
   data/label_map.cc
   data/nuscenes_reader.cc
   data/nuscenes_tables.cc
@@ -38,17 +39,17 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/label_maps DESTINATION share/lim
 
 # --- synthetic world ---
 list(APPEND LIMOE_CORE_SOURCES
-  data/synthetic_camera.cc
-  data/synthetic_classes.cc
-  data/synthetic_files.cc
-  data/synthetic_geometry.cc
-  data/synthetic_lidar.cc
-  data/synthetic_preview.cc
-  data/synthetic_scene.cc
-  data/synthetic_tracer.cc
-  data/synthetic_world.cc
-  data/synthetic_writer_kitti.cc
-  data/synthetic_writer_nuscenes.cc
+  data/synthetic/camera.cc
+  data/synthetic/classes.cc
+  data/synthetic/files.cc
+  data/synthetic/geometry.cc
+  data/synthetic/lidar.cc
+  data/synthetic/preview.cc
+  data/synthetic/scene.cc
+  data/synthetic/tracer.cc
+  data/synthetic/world.cc
+  data/synthetic/writer_kitti.cc
+  data/synthetic/writer_nuscenes.cc
 )
 
 # --- corruptions ---

@@ -5,23 +5,23 @@ set(LIMOE_STAGES_SOURCES)
 
 # --- engine ---
 list(APPEND LIMOE_STAGES_SOURCES
-  rng.cc
-  optimizer.cc
-  one_cycle.cc
-  checkpoint.cc
-  init_from.cc
-  augment.cc
-  data_loader.cc
-  metrics_log.cc
-  distributed.cc
-  launcher.cc
-  trainer.cc
-  hooks.cc
+  engine/rng.cc
+  engine/optimizer.cc
+  engine/one_cycle.cc
+  engine/checkpoint.cc
+  engine/init_from.cc
+  common/augment.cc
+  engine/data_loader.cc
+  engine/metrics_log.cc
+  engine/distributed.cc
+  engine/launcher.cc
+  engine/trainer.cc
+  engine/hooks.cc
 )
 
 # --- losses and moe ---
 list(APPEND LIMOE_STAGES_SOURCES
-  moe_layer.cc
+  common/moe_layer.cc
   losses/point_scores.cc
   losses/cross_entropy.cc
   losses/lovasz_softmax.cc
@@ -31,32 +31,32 @@ list(APPEND LIMOE_STAGES_SOURCES
 
 # --- stage 1 and probe ---
 list(APPEND LIMOE_STAGES_SOURCES
-  pretrain/dataset_config.cc
-  pretrain/heads.cc
-  pretrain/superpixel_pooling.cc
-  pretrain/fused_pool_2d.cc
-  pretrain/superpixel_cache.cc
-  pretrain/superpoint_setup.cc
+  common/dataset_config.cc
+  common/heads.cc
+  common/superpixel_pooling.cc
+  common/fused_pool_2d.cc
+  common/superpixel_cache.cc
+  common/superpoint_setup.cc
   pretrain/pretrain_task.cc
   pretrain_2d/pretrain_2d_task.cc
-  labelled_task.cc
+  common/labelled_task.cc
   probe/segmentation_task.cc
 )
 
 # --- cml, sms, analysis ---
 list(APPEND LIMOE_STAGES_SOURCES
-  cml/expert_net.cc
+  common/expert_net.cc
   cml/cml_task.cc
   sms/projected_labels.cc
   sms/sms_task.cc
-  analysis/expert_loading.cc
+  common/expert_loading.cc
   analysis/analyze.cc
 )
 
 # --- eval ---
 list(APPEND LIMOE_STAGES_SOURCES
   eval/segmentor.cc
-  eval/eval_record.cc
+  common/eval_record.cc
   eval/evaluate.cc
   eval/predict.cc
 )

@@ -7,7 +7,7 @@
 #include <iostream>
 
 #include "limoe/data/kitti_reader.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "limoe/io/runtime.h"
 #include "tools/commands.h"
 

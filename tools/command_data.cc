@@ -10,7 +10,7 @@
 #include "limoe/data/dataset.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "limoe/geometry/camera_projection.h"
 #include "limoe/io/atomic_file.h"
 #include "limoe/io/progress.h"

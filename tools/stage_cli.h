@@ -1,6 +1,6 @@
 // The options every training subcommand shares (pretrain, pretrain-2d, probe, finetune): config
-// and overrides, work folder, resume, and the data-parallel flags wired to stages/launcher.h and
-// stages/distributed.h. Not for: any stage's own work (stages/).
+// and overrides, work folder, resume, and the data-parallel flags wired to stages/engine/launcher.h and
+// stages/engine/distributed.h. Not for: any stage's own work (stages/).
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "stages/trainer.h"
+#include "stages/engine/trainer.h"
 #include "tools/commands.h"
 
 namespace limoe::tools {

@@ -1,6 +1,6 @@
 // The corruptions' own random numbers: splitmix64 seeding, xoshiro256** stream, uniform/normal/
 // exponential draws written here so a seed gives the same scan on every compiler and library.
-// Not for: training-time augmentation (stages/rng.h) or anything that needs std:: distributions.
+// Not for: training-time augmentation (stages/engine/rng.h) or anything that needs std:: distributions.
 #pragma once
 
 #include <cmath>

@@ -6,10 +6,10 @@
 
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
-#include "stages/checkpoint.h"
+#include "stages/engine/checkpoint.h"
 #include "stages/cml/cml_task.h"
 #include "stages/sms/sms_task.h"
-#include "stages/trainer.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages::analysis {
 namespace fs = std::filesystem;

@@ -8,10 +8,10 @@
 #include <stdexcept>
 
 #include "ops/segment_mean.h"
-#include "stages/eval/eval_record.h"
+#include "stages/common/eval_record.h"
 #include "stages/pretrain/pretrain_task.h"
-#include "stages/pretrain/superpoint_setup.h"
-#include "stages/pretrain/superpixel_pooling.h"
+#include "stages/common/superpoint_setup.h"
+#include "stages/common/superpixel_pooling.h"
 
 namespace limoe::stages {
 namespace {

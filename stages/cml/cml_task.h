@@ -14,15 +14,15 @@
 
 #include "limoe/config/config.h"
 #include "limoe/geometry/image_pairing.h"
-#include "stages/analysis/expert_loading.h"
-#include "stages/augment.h"
-#include "stages/cml/expert_net.h"
+#include "stages/common/expert_loading.h"
+#include "stages/common/augment.h"
+#include "stages/common/expert_net.h"
 #include "stages/losses/contrastive_loss.h"
-#include "stages/moe_layer.h"
-#include "stages/pretrain/dataset_config.h"
-#include "stages/pretrain/superpixel_cache.h"
-#include "stages/pretrain/superpoint_setup.h"
-#include "stages/trainer.h"
+#include "stages/common/moe_layer.h"
+#include "stages/common/dataset_config.h"
+#include "stages/common/superpixel_cache.h"
+#include "stages/common/superpoint_setup.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 

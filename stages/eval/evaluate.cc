@@ -16,11 +16,11 @@
 #include <unordered_map>
 
 #include "limoe/corrupt/corruption_registry.h"
-#include "limoe/data/kitti_reader.h"
+#include "limoe/data/kitti_flat_reader.h"
 #include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
-#include "stages/eval/eval_record.h"
+#include "stages/common/eval_record.h"
 
 namespace limoe::stages {
 namespace {
@@ -69,42 +69,6 @@ std::string pad(const std::string& s, size_t w, bool right = true) {
   return right ? std::string(w - s.size(), ' ') + s : s + std::string(w - s.size(), ' ');
 }
 
-// The released SemanticKITTI-C layout (Robo3D): <root>/velodyne/NNNNNN.bin + labels/NNNNNN.label,
-// no sequences/ level. Robo3D writes the raw ids 21 (fog), 22 (snow), 23 (crosstalk) on corrupted
-// points (41-43 in nuScenes-C), which no label map knows; they read as ignore (FORMATS.md §3).
-class FlatKittiDataset : public data::Dataset {
- public:
-  FlatKittiDataset(const std::string& root, const std::string& label_map) : root_(root) {
-    map_ = data::LabelMap::load(label_map.empty() ? "semantickitti" : label_map);
-    for (int64_t raw : {21, 22, 23, 41, 42, 43}) map_.raw_to_train.emplace(raw, map_.ignore_index());
-    for (const auto& e : fs::directory_iterator(fs::path(root) / "velodyne"))
-      if (e.is_regular_file() && e.path().extension() == ".bin") stems_.push_back(e.path().stem().string());
-    std::sort(stems_.begin(), stems_.end());
-    for (const auto& s : stems_)
-      if (!fs::exists(label_path(s))) throw std::runtime_error(label_path(s) + ": label file not found");
-  }
-  size_t size() const override { return stems_.size(); }
-  std::string id(size_t i) const override { return stems_.at(i); }
-  data::Scan get(size_t i) const override {
-    data::Scan s = data::read_kitti_scan((fs::path(root_) / "velodyne" / (stems_.at(i) + ".bin")).string());
-    s.id = stems_[i];
-    s.labels = map_.map(data::read_semantic_kitti_labels(label_path(stems_[i]), s.num_points()), label_path(stems_[i]));
-    return s;
-  }
-  const data::LabelMap& label_map() const override { return map_; }
-  std::string layout() const override { return "kitti-flat"; }
-
- private:
-  std::string label_path(const std::string& stem) const { return (fs::path(root_) / "labels" / (stem + ".label")).string(); }
-  std::string root_;
-  data::LabelMap map_;
-  std::vector<std::string> stems_;
-};
-
-bool is_flat_kitti(const fs::path& root) {
-  return fs::is_directory(root / "velodyne") && !fs::is_directory(root / "sequences");
-}
-
 }  // namespace
 
 SelectedScans select_scans(const EvalData& d) {
@@ -116,9 +80,9 @@ SelectedScans select_scans(const EvalData& d) {
   if (!named_split && d.split != "all" && !is_split_file(d.split))
     throw std::invalid_argument("--split: '" + d.split + "' is none of all, train, val, test or a split file (*.txt)");
   SelectedScans sel;
-  if (is_flat_kitti(spec.root)) {
+  if (data::is_flat_kitti_layout(spec.root)) {
     if (named_split) throw std::runtime_error(spec.root + ": --split " + d.split + " needs sequences/; this folder has velodyne/ only");
-    sel.dataset = std::make_unique<FlatKittiDataset>(spec.root, spec.label_map);
+    sel.dataset = data::open_flat_kitti(spec.root, spec.label_map);
   } else {
     sel.dataset = data::open_dataset(spec);
   }

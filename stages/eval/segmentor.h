@@ -14,7 +14,7 @@
 
 #include "backbones/backbone.h"
 #include "limoe/data/label_map.h"
-#include "stages/pretrain/dataset_config.h"
+#include "stages/common/dataset_config.h"
 
 namespace limoe::stages {
 

@@ -1,4 +1,4 @@
-// Emitters: each mirrors one native forward (backbones/*.cc, stages/moe_layer.cc) line by line, so
+// Emitters: each mirrors one native forward (backbones/*.cc, stages/common/moe_layer.cc) line by line, so
 // the exported logits equal the native ones; where a native step depends on the data (kernel
 // maps, voxel counts, frustum ids) the script computes it with the same op at run time.
 #include "stages/export/script_nets.h"

@@ -11,7 +11,7 @@
 
 #include "backbones/backbone.h"
 #include "stages/export/script_writer.h"
-#include "stages/moe_layer.h"
+#include "stages/common/moe_layer.h"
 
 namespace limoe::stages {
 

@@ -4,8 +4,8 @@
 #include <stdexcept>
 
 #include "backbones/registry.h"
-#include "stages/pretrain/superpoint_setup.h"
-#include "stages/pretrain/superpixel_pooling.h"
+#include "stages/common/superpoint_setup.h"
+#include "stages/common/superpixel_pooling.h"
 
 namespace limoe::stages {
 namespace {

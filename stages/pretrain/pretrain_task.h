@@ -15,13 +15,13 @@
 #include "backbones/image_encoder.h"
 #include "limoe/config/config.h"
 #include "limoe/geometry/image_pairing.h"
-#include "stages/augment.h"
+#include "stages/common/augment.h"
 #include "stages/losses/contrastive_loss.h"
-#include "stages/pretrain/dataset_config.h"
-#include "stages/pretrain/heads.h"
-#include "stages/pretrain/superpixel_cache.h"
-#include "stages/pretrain/superpoint_setup.h"
-#include "stages/trainer.h"
+#include "stages/common/dataset_config.h"
+#include "stages/common/heads.h"
+#include "stages/common/superpixel_cache.h"
+#include "stages/common/superpoint_setup.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 

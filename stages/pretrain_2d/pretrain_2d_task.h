@@ -15,8 +15,8 @@
 #include "limoe/config/config.h"
 #include "limoe/geometry/image_pairing.h"
 #include "limoe/metrics/confusion.h"
-#include "stages/pretrain/dataset_config.h"
-#include "stages/trainer.h"
+#include "stages/common/dataset_config.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 

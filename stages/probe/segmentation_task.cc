@@ -5,7 +5,7 @@
 #include <stdexcept>
 
 #include "backbones/registry.h"
-#include "stages/eval/eval_record.h"
+#include "stages/common/eval_record.h"
 #include "stages/losses/cross_entropy.h"
 #include "stages/losses/lovasz_softmax.h"
 

@@ -17,10 +17,10 @@
 #include "backbones/backbone.h"
 #include "limoe/config/config.h"
 #include "limoe/metrics/confusion.h"
-#include "stages/augment.h"
-#include "stages/labelled_task.h"
-#include "stages/pretrain/dataset_config.h"
-#include "stages/trainer.h"
+#include "stages/common/augment.h"
+#include "stages/common/labelled_task.h"
+#include "stages/common/dataset_config.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 

@@ -17,13 +17,13 @@
 
 #include "limoe/config/config.h"
 #include "limoe/metrics/confusion.h"
-#include "stages/analysis/expert_loading.h"
-#include "stages/augment.h"
-#include "stages/cml/expert_net.h"
-#include "stages/labelled_task.h"
-#include "stages/moe_layer.h"
-#include "stages/pretrain/dataset_config.h"
-#include "stages/trainer.h"
+#include "stages/common/expert_loading.h"
+#include "stages/common/augment.h"
+#include "stages/common/expert_net.h"
+#include "stages/common/labelled_task.h"
+#include "stages/common/moe_layer.h"
+#include "stages/common/dataset_config.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 

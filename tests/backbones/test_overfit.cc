@@ -7,7 +7,7 @@
 #include <cstdlib>
 
 #include "backbones/registry.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "tests/backbones/test_scene.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).

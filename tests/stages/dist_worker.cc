@@ -8,8 +8,8 @@
 #include <iostream>
 #include <string>
 
-#include "stages/launcher.h"
-#include "stages/trainer.h"
+#include "stages/engine/launcher.h"
+#include "stages/engine/trainer.h"
 #include "tests/stages/engine_fixtures.h"
 #include "limoe/io/process_setup.h"
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "stages/trainer.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::test {
 

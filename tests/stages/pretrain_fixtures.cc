@@ -5,7 +5,7 @@
 #include <sstream>
 
 #include "limoe/config/config.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "tests/support/fixtures.h"
 
 namespace limoe::test {

@@ -9,7 +9,7 @@
 #include <map>
 #include <string>
 
-#include "stages/trainer.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::test {
 

@@ -8,8 +8,8 @@
 #include <filesystem>
 
 #include "limoe/config/config.h"
-#include "limoe/data/synthetic_world.h"
-#include "stages/analysis/expert_loading.h"
+#include "limoe/data/synthetic/world.h"
+#include "stages/common/expert_loading.h"
 #include "tests/support/fixtures.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).

@@ -2,7 +2,7 @@
 // invariant (a transformed point projects where the original did).
 #include <cmath>
 
-#include "stages/augment.h"
+#include "stages/common/augment.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>

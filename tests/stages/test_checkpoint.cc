@@ -4,9 +4,9 @@
 #include <fstream>
 
 #include "limoe/io/atomic_file.h"
-#include "stages/checkpoint.h"
-#include "stages/init_from.h"
-#include "stages/optimizer.h"
+#include "stages/engine/checkpoint.h"
+#include "stages/engine/init_from.h"
+#include "stages/engine/optimizer.h"
 #include "tests/support/fixtures.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).

@@ -11,7 +11,7 @@
 
 #include "limoe/config/config.h"
 #include "stages/analysis/analyze.h"
-#include "stages/checkpoint.h"
+#include "stages/engine/checkpoint.h"
 #include "stages/cml/cml_task.h"
 #include "stages/losses/contrastive_loss.h"
 #include "tests/stages/pretrain_fixtures.h"

@@ -4,7 +4,7 @@
 #include <mutex>
 
 #include "limoe/config/config.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"
 

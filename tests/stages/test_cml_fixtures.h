@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "limoe/config/config.h"
-#include "stages/trainer.h"
+#include "stages/engine/trainer.h"
 
 namespace limoe::test {
 

@@ -5,7 +5,7 @@
 #include <set>
 #include <thread>
 
-#include "stages/data_loader.h"
+#include "stages/engine/data_loader.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>

@@ -6,9 +6,9 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "stages/checkpoint.h"
-#include "stages/distributed.h"
-#include "stages/launcher.h"
+#include "stages/engine/checkpoint.h"
+#include "stages/engine/distributed.h"
+#include "stages/engine/launcher.h"
 #include "tests/support/fixtures.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).

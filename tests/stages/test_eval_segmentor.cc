@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "limoe/config/config.h"
-#include "stages/checkpoint.h"
+#include "stages/engine/checkpoint.h"
 #include "stages/eval/evaluate.h"
 #include "stages/eval/segmentor.h"
 #include "stages/probe/segmentation_task.h"

@@ -1,6 +1,6 @@
 // MoE layer (DESIGN.md section 7): parameter layout, hand-computed outputs, the noise rule,
 // zero-init gates, gradients (central differences in double), mixing strategies, errors.
-#include "stages/moe_layer.h"
+#include "stages/common/moe_layer.h"
 
 #include "limoe/config/config.h"
 

@@ -1,8 +1,8 @@
 // OneCycle against its closed form (DESIGN.md 7.1), written out here independently.
 #include <cmath>
 
-#include "stages/one_cycle.h"
-#include "stages/optimizer.h"
+#include "stages/engine/one_cycle.h"
+#include "stages/engine/optimizer.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>

@@ -2,7 +2,7 @@
 // assignment by prefix, config strictness, gradient clipping against the hand-computed norm.
 #include <cmath>
 
-#include "stages/optimizer.h"
+#include "stages/engine/optimizer.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>

@@ -15,9 +15,9 @@
 #include "limoe/config/config.h"
 #include "limoe/data/image_io.h"
 #include "limoe/data/nuscenes_reader.h"
-#include "stages/checkpoint.h"
+#include "stages/engine/checkpoint.h"
 #include "stages/pretrain/pretrain_task.h"
-#include "stages/pretrain/superpixel_pooling.h"
+#include "stages/common/superpixel_pooling.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"
 

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "limoe/config/config.h"
-#include "stages/checkpoint.h"
+#include "stages/engine/checkpoint.h"
 #include "stages/probe/segmentation_task.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"

@@ -4,8 +4,8 @@
 #include <sstream>
 
 #include "limoe/io/atomic_file.h"
-#include "stages/metrics_log.h"
-#include "stages/trainer.h"
+#include "stages/engine/metrics_log.h"
+#include "stages/engine/trainer.h"
 #include "tests/stages/engine_fixtures.h"
 #include "tests/support/fixtures.h"
 

@@ -12,7 +12,7 @@
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/point_file.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/world.h"
 #include "limoe/io/atomic_file.h"
 #include "tests/support/fixtures.h"
 

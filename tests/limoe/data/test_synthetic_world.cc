@@ -6,13 +6,13 @@
 #include <cmath>
 #include <set>
 
-#include "limoe/data/synthetic_classes.h"
-#include "limoe/data/synthetic_geometry.h"
-#include "limoe/data/synthetic_lidar.h"
-#include "limoe/data/synthetic_rng.h"
-#include "limoe/data/synthetic_scene.h"
-#include "limoe/data/synthetic_tracer.h"
-#include "limoe/data/synthetic_world.h"
+#include "limoe/data/synthetic/classes.h"
+#include "limoe/data/synthetic/geometry.h"
+#include "limoe/data/synthetic/lidar.h"
+#include "limoe/data/synthetic/rng.h"
+#include "limoe/data/synthetic/scene.h"
+#include "limoe/data/synthetic/tracer.h"
+#include "limoe/data/synthetic/world.h"
 #include "tests/limoe/data/test_synthetic_support.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).

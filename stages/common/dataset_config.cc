@@ -1,0 +1,73 @@
+// DataSourceConfig::read and the subset selection of DataSource.
+#include "stages/common/dataset_config.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "limoe/data/splits.h"
+
+namespace limoe::stages {
+
+DataSourceConfig DataSourceConfig::read(config::ConfigObject obj) {
+  DataSourceConfig c;
+  auto& s = c.spec;
+  s.root = obj.require<std::string>("root");
+  s.layout = obj.get<std::string>("layout", s.layout);
+  s.label_map = obj.get<std::string>("label_map", s.label_map);
+  s.sequences = obj.get<std::vector<std::string>>("sequences", s.sequences);
+  s.label_dir = obj.get<std::string>("label_dir", s.label_dir);
+  s.version = obj.get<std::string>("version", s.version);
+  s.cameras = obj.get<std::vector<std::string>>("cameras", s.cameras);
+  s.load_images = obj.get<bool>("load_images", s.load_images);
+  s.load_labels = obj.get<bool>("load_labels", s.load_labels);
+  if (s.layout != "auto" && s.layout != "kitti" && s.layout != "nuscenes")
+    obj.fail("layout", "must be auto, kitti or nuscenes, got '" + s.layout + "'");
+  c.split_file = obj.get<std::string>("split_file", c.split_file);
+  c.percent = obj.get<double>("percent", c.percent);
+  c.max_scans = obj.get<int64_t>("max_scans", c.max_scans);
+  if (!(c.percent > 0 && c.percent <= 100)) obj.fail("percent", "must be in (0, 100]");
+  if (c.max_scans < 0) obj.fail("max_scans", "must be >= 0");
+  obj.finish();
+  return c;
+}
+
+DataParts DataParts::read(config::ConfigObject& root, ValData val) {
+  DataParts d;
+  auto data = root.object("data");
+  d.train = DataSourceConfig::read(data.object("train"));
+  if (val == ValData::kRead && data.has("val") && !data.raw("val").is_null())
+    d.val = DataSourceConfig::read(data.object("val"));
+  if (val == ValData::kIgnore && data.has("val")) data.raw("val");
+  data.finish();
+  return d;
+}
+
+DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::open_dataset(cfg.spec)) {
+  const std::vector<std::string> all = dataset_->ids();
+  std::unordered_map<std::string, size_t> row_of;
+  for (size_t i = 0; i < all.size(); ++i) row_of.emplace(all[i], i);
+  std::vector<std::string> ids = all;
+  if (!cfg_.split_file.empty()) {
+    ids = data::read_split_file(cfg_.split_file);
+    for (const auto& id : ids)
+      if (!row_of.count(id))
+        throw std::runtime_error(cfg_.split_file + ": scan '" + id + "' is not in the dataset at " + cfg_.spec.root);
+  }
+  if (cfg_.percent < 100.0) ids = data::uniform_split(ids, cfg_.percent);
+  if (cfg_.max_scans > 0 && static_cast<int64_t>(ids.size()) > cfg_.max_scans)
+    ids.resize(static_cast<size_t>(cfg_.max_scans));
+  rows_.reserve(ids.size());
+  for (const auto& id : ids) rows_.push_back(row_of.at(id));
+  if (rows_.empty()) throw std::runtime_error(cfg_.spec.root + ": no scans selected (empty dataset or split)");
+}
+
+data::Scan DataSource::get(int64_t i) const {
+  if (i < 0 || i >= size())
+    throw std::out_of_range(cfg_.spec.root + ": scan " + std::to_string(i) + " outside [0, " + std::to_string(size()) + ")");
+  return dataset_->get(rows_[static_cast<size_t>(i)]);
+}
+
+std::string DataSource::id(int64_t i) const { return dataset_->id(rows_.at(static_cast<size_t>(i))); }
+
+}  // namespace limoe::stages

@@ -1,0 +1,47 @@
+// What the evaluations share: the JSON of a confusion matrix's metrics, the scan loop of the
+// training-time evaluations (probe / finetune, SMS) and the eval.json / eval.jsonl records they write.
+// Not for: the metric formulas (limoe/metrics/confusion.h) or the checkpoint runner (evaluate.h).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "limoe/data/scan.h"
+#include "limoe/metrics/confusion.h"
+#include "stages/common/dataset_config.h"
+#include "stages/engine/trainer.h"
+
+namespace limoe::stages {
+
+// {class name: IoU in percent | null (the class is in neither targets nor predictions)}; a class
+// past the end of `class_names` is named by its id.
+nlohmann::json iou_by_class(const metrics::ConfusionMatrix& cm, const std::vector<std::string>& class_names);
+
+// {"miou", "accuracy" (percent), "iou": iou_by_class}.
+nlohmann::json confusion_summary(const metrics::ConfusionMatrix& cm, const std::vector<std::string>& class_names);
+
+// Calls `per_scan` on each of the first `max_scans` scans of `source` (0 = all), cameras dropped
+// (the nets read points only), with `model` in eval mode under no-grad (its mode is restored after).
+void for_each_scan_in_eval_mode(torch::nn::Module& model, const DataSource& source, int64_t max_scans,
+                                const std::function<void(const data::Scan&)>& per_scan);
+
+// The same with every scan collated alone; throws naming the scan file when a scan has no labels.
+void for_each_eval_scan(torch::nn::Module& model, const DataSource& source, int64_t max_scans,
+                        const std::function<void(const data::Batch&)>& per_scan);
+
+// True after an epoch that ends a multiple of `every` epochs (0 = never), except the last step
+// (the end-of-training evaluation covers it).
+bool eval_due_after_epoch(const Trainer& t, int64_t every);
+
+// `metrics` with "step", "epoch", "when" and "mode" added, written to <work_dir>/eval.json (the
+// last evaluation) and appended to <work_dir>/eval.jsonl (all of them), both atomically.
+nlohmann::json write_eval_record(const Trainer& t, nlohmann::json metrics, const std::string& when,
+                                 const std::string& mode);
+
+}  // namespace limoe::stages
