@@ -19,9 +19,23 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(LimoeCompilerSettings)
 include(LimoeDependencies)
 
-# Where the real sample scans live (../shared/fixtures beside the project).
-get_filename_component(LIMOE_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/fixtures" ABSOLUTE)
-set(LIMOE_FIXTURES_DIR "${LIMOE_FIXTURES_DIR}" CACHE PATH "Folder of the real sample scans")
+# Where the real sample scans live (docs/fixtures.md): -DLIMOE_FIXTURES_DIR=..., else the
+# LIMOE_FIXTURES_DIR environment variable, else ../shared/fixtures beside the project. Tests that
+# need them report SKIPPED (or Not Run) when the folder is absent; the tests read the environment
+# variable again at run time.
+if(DEFINED ENV{LIMOE_FIXTURES_DIR} AND NOT "$ENV{LIMOE_FIXTURES_DIR}" STREQUAL "")
+  set(_limoe_fixtures_default "$ENV{LIMOE_FIXTURES_DIR}")
+else()
+  get_filename_component(_limoe_fixtures_default "${CMAKE_CURRENT_SOURCE_DIR}/../shared/fixtures" ABSOLUTE)
+endif()
+set(LIMOE_FIXTURES_DIR "${_limoe_fixtures_default}" CACHE PATH "Folder of the real sample scans")
+if(EXISTS "${LIMOE_FIXTURES_DIR}")
+  set(LIMOE_HAVE_FIXTURES ON)
+else()
+  set(LIMOE_HAVE_FIXTURES OFF)
+  message(STATUS "limoe: no sample scans at ${LIMOE_FIXTURES_DIR}: the tests that read them are skipped "
+                 "(set -DLIMOE_FIXTURES_DIR=<folder>, see docs/fixtures.md)")
+endif()
 
 add_subdirectory(ops)
 add_subdirectory(limoe)

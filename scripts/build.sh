@@ -10,4 +10,7 @@ export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-5G}
 # project (CI's) hits the same cache entries.
 export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$(cd .. && pwd)}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=/usr/bin/python3 "$@"
-cmake --build "$BUILD_DIR" -j "$JOBS"
+# BUILD_TARGETS="a b": build only those (the demo needs limoe_train alone, not the test suite).
+targets=()
+for t in ${BUILD_TARGETS:-}; do targets+=(--target "$t"); done
+cmake --build "$BUILD_DIR" -j "$JOBS" "${targets[@]}"

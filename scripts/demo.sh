@@ -3,5 +3,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
-bash scripts/build.sh
+BUILD_TARGETS="limoe_train ${BUILD_TARGETS:-}" bash scripts/build.sh   # the demo needs the tool only
 exec "${BUILD_DIR:-build}/tools/limoe_train" demo --out "${DEMO_OUT:-work_dirs/demo}" "$@"

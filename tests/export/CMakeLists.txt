@@ -35,6 +35,9 @@ add_test(NAME export.write_fixture
 set_tests_properties(export.write_fixture PROPERTIES FIXTURES_SETUP limoe_export TIMEOUT 120)
 add_test(NAME export.consumer_cpp COMMAND export_consumer ${LIMOE_EXPORT_FIXTURE_DIR})
 set_tests_properties(export.consumer_cpp PROPERTIES FIXTURES_REQUIRED limoe_export TIMEOUT 120)
+if(NOT LIMOE_HAVE_FIXTURES)  # the fixture scan is a real nuScenes sweep
+  set_tests_properties(export.write_fixture export.consumer_cpp PROPERTIES DISABLED TRUE)
+endif()
 
 # The command line: --help, and a missing checkpoint is an error naming the file.
 add_test(NAME export.cli_help COMMAND limoe_train export --help)

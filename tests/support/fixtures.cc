@@ -2,15 +2,30 @@
 #include "tests/support/fixtures.h"
 
 #include <atomic>
+#include <cstdlib>
+#include <iostream>
 #include <stdexcept>
 #include <unistd.h>
 
 namespace limoe::test {
 
+std::filesystem::path fixtures_dir() {
+  const char* env = std::getenv("LIMOE_FIXTURES_DIR");
+  return std::filesystem::path(env && *env ? env : LIMOE_FIXTURES_DIR);
+}
+
 std::filesystem::path fixture(const std::string& relative) {
-  std::filesystem::path p = std::filesystem::path(LIMOE_FIXTURES_DIR) / relative;
+  const std::filesystem::path dir = fixtures_dir();
+  if (!std::filesystem::is_directory(dir)) {
+    // No sample scans on this machine: the test is skipped, not failed (ctest: SKIP_RETURN_CODE).
+    std::cout << "SKIPPED: this test reads the real sample scans, and " << dir.string()
+              << " does not exist; set LIMOE_FIXTURES_DIR=<folder> (docs/fixtures.md)" << std::endl;
+    std::exit(77);
+  }
+  std::filesystem::path p = dir / relative;
   if (!std::filesystem::exists(p))
-    throw std::runtime_error("fixture missing: " + p.string() + " (expected ../shared/fixtures)");
+    throw std::runtime_error("fixture missing: " + p.string() + " (the fixtures folder " + dir.string() +
+                             " lacks it; docs/fixtures.md lists the files)");
   return p;
 }
 

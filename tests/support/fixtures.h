@@ -7,7 +7,12 @@
 
 namespace limoe::test {
 
-// Absolute path of `relative` inside ../shared/fixtures (never copied into the repo).
+// The folder of the real sample scans: $LIMOE_FIXTURES_DIR, else the configured
+// -DLIMOE_FIXTURES_DIR (default ../shared/fixtures beside the project; never copied into the repo).
+std::filesystem::path fixtures_dir();
+// Absolute path of `relative` inside fixtures_dir(). When that folder does not exist the test
+// process prints SKIPPED and exits with 77 (ctest counts it as skipped); a missing file inside an
+// existing folder throws.
 std::filesystem::path fixture(const std::string& relative);
 
 // A fresh, empty folder under the build tree, unique per call; removed by the caller or left

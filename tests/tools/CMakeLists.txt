@@ -4,9 +4,13 @@ set(SCRATCH ${PROJECT_BINARY_DIR}/test_scratch/tools)
 set(FX ${LIMOE_FIXTURES_DIR})
 
 # limoe_tool_test(name ok|fail "text" args...): limoe_train args... must succeed/fail and print text.
+# A test whose arguments name a file under the fixtures folder is not run without that folder.
 function(limoe_tool_test name expect text)
   add_test(NAME tool.${name} COMMAND bash ${CHECK} ${expect} "${text}" -- $<TARGET_FILE:limoe_train> ${ARGN})
   set_tests_properties(tool.${name} PROPERTIES TIMEOUT 300)
+  if(NOT LIMOE_HAVE_FIXTURES AND "${ARGN}" MATCHES "${FX}")
+    set_tests_properties(tool.${name} PROPERTIES DISABLED TRUE)
+  endif()
 endfunction()
 
 limoe_tool_test(version ok "blas OpenBLAS" --version)
