@@ -53,7 +53,7 @@ at::Tensor activate(const at::Tensor& x, Act act);
 at::Tensor activate_(at::Tensor& x, Act act);
 
 // Eval mode with autograd off: layers may then work in place on their own fresh outputs. Why:
-// every fresh activation map costs page faults here (TOOLCHAIN.md trap 9), and FRNet's maps are
+// every fresh activation map costs page faults here (docs/toolchain.md trap 9), and FRNet's maps are
 // tens of MiB each.
 bool inference_mode(const torch::nn::Module& m);
 

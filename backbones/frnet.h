@@ -1,4 +1,4 @@
-// FRNet (DESIGN.md section 6, UPSTREAM.md section 2): the range-view expert: frustum feature
+// FRNet (docs/architecture.md section 6, docs/upstream.md section 2): the range-view expert: frustum feature
 // encoder, 2D ResNet-34 stages with frustum<->point fusion, head fusion, FRHead and frustum heads.
 // Not for: the range projection itself (ops/range_project.h) or its losses (stages/).
 #pragma once
@@ -19,7 +19,7 @@
 
 namespace limoe::backbones {
 
-// Range image of DESIGN.md section 4 (eq. 1). Defaults: nuScenes; SemanticKITTI is 64x512, +3/-25.
+// Range image of docs/architecture.md section 4 (eq. 1). Defaults: nuScenes; SemanticKITTI is 64x512, +3/-25.
 struct RangeViewOptions {
   int64_t height = 32;
   int64_t width = 480;

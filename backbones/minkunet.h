@@ -1,4 +1,4 @@
-// MinkUNet-34 (DESIGN.md section 6, UPSTREAM.md section 3): the sparse-voxel expert.
+// MinkUNet-34 (docs/architecture.md section 6, docs/upstream.md section 3): the sparse-voxel expert.
 // Not for: the point branch (backbones/spvcnn.h) or voxelization details (voxel_view.h).
 #pragma once
 
@@ -29,7 +29,7 @@ struct MinkUNetOptions {
   TORCH_ARG(std::vector<int64_t>, encoder_blocks) = std::vector<int64_t>{2, 3, 4, 6};
   TORCH_ARG(std::vector<int64_t>, decoder_blocks) = std::vector<int64_t>{2, 2, 2, 2};
   TORCH_ARG(double, width) = 1.0;          // multiplies every channel count (tiny nets)
-  TORCH_ARG(double, bn_momentum) = 0.05;   // 0.05 pretraining, 0.02 downstream (DESIGN.md)
+  TORCH_ARG(double, bn_momentum) = 0.05;   // 0.05 pretraining, 0.02 downstream (docs/architecture.md)
   TORCH_ARG(double, bn_eps) = 1e-5;
   TORCH_ARG(int64_t, num_classes) = 0;     // > 0 attaches a Linear head
   TORCH_ARG(VoxelViewOptions, voxel) = VoxelViewOptions{};

@@ -1,4 +1,4 @@
-// SPVCNN (DESIGN.md section 6, UPSTREAM.md section 4): MinkUNet-34 plus a point branch fused
+// SPVCNN (docs/architecture.md section 6, docs/upstream.md section 4): MinkUNet-34 plus a point branch fused
 // by trilinear devoxelization and scatter-mean re-voxelization. Not for: the UNet itself (minkunet.h).
 #pragma once
 

@@ -1,4 +1,4 @@
-// The sparse-voxel view of a batch (DESIGN.md section 4): cubic or cylindrical voxels, per-scan
+// The sparse-voxel view of a batch (docs/architecture.md section 4): cubic or cylindrical voxels, per-scan
 // minimum removed, mean (or first-point) voxel features. Not for: the nets that consume it.
 #pragma once
 

@@ -69,7 +69,7 @@ struct Rate {
   double cpu = 0;   // GFLOP per CPU second (all threads)
 };
 
-// Dense float32 GEMM rate (GFLOP/s) with a preallocated output (TOOLCHAIN.md pitfall 9).
+// Dense float32 GEMM rate (GFLOP/s) with a preallocated output (docs/toolchain.md pitfall 9).
 Rate mm_gflops() {
   at::Tensor a = torch::randn({8192, 256}), b = torch::randn({256, 256}), c = torch::empty({8192, 256});
   for (int i = 0; i < 3; ++i) torch::mm_out(c, a, b);

@@ -5,7 +5,7 @@ include(CMakePackageConfigHelpers)
 
 # The umbrella target users link. The ops library is kept in DT_NEEDED even when the user calls
 # none of its symbols directly (e.g. only torch::jit::load of an exported model), so that its
-# TORCH_LIBRARY registration runs (TOOLCHAIN.md pitfall 4).
+# TORCH_LIBRARY registration runs (docs/toolchain.md pitfall 4).
 add_library(limoe INTERFACE)
 target_link_libraries(limoe INTERFACE limoe_stages limoe_backbones limoe_core
   -Wl,--no-as-needed limoe_ops -Wl,--as-needed)

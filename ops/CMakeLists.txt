@@ -1,6 +1,6 @@
 # liblimoe_ops: the torch.ops.limoe.* kernels (shared, so Python can torch.ops.load_library it).
 # Owner: ops issue. Explicit source list; kernels include <ATen/ATen.h> and <torch/library.h> only.
-# Layout (STYLE.md): <op>.cc = schema + dispatcher wrapper, cpu/ = CPU kernels, autograd/ =
+# Layout (docs/style.md): <op>.cc = schema + dispatcher wrapper, cpu/ = CPU kernels, autograd/ =
 # Autograd kernels, hash/ = plain C++ coordinate hashing.
 add_library(limoe_ops SHARED
   version.cc

@@ -13,7 +13,7 @@
 namespace limoe::ops {
 
 // Pairs (in_index[p] -> out_index[p]) of a sparse convolution, grouped by kernel offset k
-// ascending (offset_counts[k] pairs each, DESIGN.md §5 offset order); within an offset, pairs are
+// ascending (offset_counts[k] pairs each, docs/architecture.md §5 offset order); within an offset, pairs are
 // sorted by out_index and every output appears at most once.
 struct KernelMap {
   at::Tensor out_coords;     // [M_out, 4] int32 (b, x, y, z): coordinates of the output rows
@@ -32,7 +32,7 @@ std::array<int64_t, 3> kernel_offset(int64_t k, int64_t kernel, int64_t dilation
 
 // coords [M, 4] int32 (b, x, y, z), unique, values within the packed-key range (batch
 // [0, 4095], x/y/z [-65536, 65535]); kernel >= 1 (odd or even), stride >= 1, dilation >= 1.
-// Output coordinates and pairs (DESIGN.md §5):
+// Output coordinates and pairs (docs/architecture.md §5):
 //  - stride 1: out_coords = coords (or the given out_coords); out[o] += in[o + d_k] W[k];
 //  - stride s > 1: out_coords = unique(floor(coords / s)) sorted (or given); out[o] += in[s o + d_k];
 //  - transposed: out_coords required for s > 1 (the finer level; for s = 1 it defaults to

@@ -1,4 +1,4 @@
-// limoe::range_project: the range-view pixel of every point (DESIGN.md §4 eq. 1).
+// limoe::range_project: the range-view pixel of every point (docs/architecture.md §4 eq. 1).
 // Not for: building the range image itself (scatter point features into [B, C, H, W] with the
 // returned rows/cols).
 #pragma once

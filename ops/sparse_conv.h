@@ -11,7 +11,7 @@
 namespace limoe::ops {
 
 // feats [N, Cin] float32|float64: features of the rows of coords; coords [N, 4] int32 (b, x, y,
-// z), unique; weight [K^3, Cin, Cout] (offset order of DESIGN.md §5); kernel, stride, dilation,
+// z), unique; weight [K^3, Cin, Cout] (offset order of docs/architecture.md §5); kernel, stride, dilation,
 // transposed and out_coords as in build_kernel_map. Returns (out_feats [M_out, Cout], out_coords
 // [M_out, 4] int32). Equals dense conv3d (stride s, padding (K-1)/2 [K odd], dilation d) or
 // conv_transpose3d read at out_coords. Differentiable in feats and weight.

@@ -35,7 +35,7 @@ if [ ! -f "$DATA/train/dataset.json" ]; then
       --scans "$SCANS" --seed 100 > /dev/null
 fi
 
-# The paper-size nets are the base configs' block counts and width (DESIGN.md section 6).
+# The paper-size nets are the base configs' block counts and width (docs/architecture.md section 6).
 paper_set() {
   case "$1" in
     frnet) echo "--set model.backbone.width=1.0 --set model.backbone.stage_blocks=[3,4,6,3]" ;;

@@ -39,7 +39,7 @@ BIN="$(cd "$(dirname "$BIN")" && pwd)/$(basename "$BIN")"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 cd "$HERE"
-export OPENBLAS_NUM_THREADS=1   # ATen owns the 2 cores (TOOLCHAIN.md section 8)
+export OPENBLAS_NUM_THREADS=1   # ATen owns the 2 cores (docs/toolchain.md section 8)
 # libgomp spin-waits by default; with the loader thread's team and a busy VM that cost 10-15x per
 # step (docs/results.md). PASSIVE makes waiting threads sleep.
 export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}

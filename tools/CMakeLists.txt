@@ -14,7 +14,7 @@ add_executable(limoe_train
   command_mixture.cc
 )
 # --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,
-# so its TORCH_LIBRARY registration runs (see TOOLCHAIN.md pitfall 4).
+# so its TORCH_LIBRARY registration runs (see docs/toolchain.md pitfall 4).
 target_link_libraries(limoe_train PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed
   limoe_stages limoe_backbones limoe_core CLI11::CLI11)
 limoe_warnings(limoe_train)

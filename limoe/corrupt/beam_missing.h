@@ -14,7 +14,7 @@ struct BeamMissingParams {
   int64_t last_beam = 58;
 };
 
-// FORMATS.md §3.1 row 5 / §3.2 item 5. SemanticKITTI-C: 16 / 32 / 48 draws from 4..58 (64 beams);
+// docs/formats.md §3.1 row 5 / §3.2 item 5. SemanticKITTI-C: 16 / 32 / 48 draws from 4..58 (64 beams);
 // nuScenes-C: 8 / 16 / 24 draws from 2..28 (32 beams).
 BeamMissingParams beam_missing_params(Benchmark benchmark, Severity severity);
 

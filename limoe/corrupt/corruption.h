@@ -27,7 +27,7 @@ std::string severity_name(Severity severity);
 Severity parse_severity(const std::string& text);
 std::vector<Severity> all_severities();
 
-// Which column of FORMATS.md §3.1 the parameters come from.
+// Which column of docs/formats.md §3.1 the parameters come from.
 enum class Benchmark { kSemanticKittiC, kNuScenesC };
 std::string benchmark_name(Benchmark benchmark);
 Benchmark parse_benchmark(const std::string& text);  // "semantickitti" / "nuscenes" (+"-c")

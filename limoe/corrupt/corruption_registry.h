@@ -12,7 +12,7 @@ namespace limoe::corrupt {
 
 struct CorruptionInfo {
   std::string name;       // folder name in SemanticKITTI-C / nuScenes-C, e.g. "wet_ground"
-  std::string group;      // "weather", "external" or "sensor" (FORMATS.md §3.1)
+  std::string group;      // "weather", "external" or "sensor" (docs/formats.md §3.1)
   std::string parameter;  // what the severity changes, for reports
   CorruptionFn apply;     // tracked form; apply_corruption() returns only the scan
   bool needs_labels;      // selects points by semantic class

@@ -1,4 +1,4 @@
-// Cross-sensor: fixed beam lists (literal, as FORMATS.md asks) and scan[::2].
+// Cross-sensor: fixed beam lists (literal, as docs/formats.md asks) and scan[::2].
 #include "limoe/corrupt/cross_sensor.h"
 
 #include <algorithm>

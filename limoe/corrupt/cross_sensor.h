@@ -10,7 +10,7 @@
 
 namespace limoe::corrupt {
 
-// The beam ids deleted at this severity, written out literally from FORMATS.md §3.2 item 8
+// The beam ids deleted at this severity, written out literally from docs/formats.md §3.2 item 8
 // (64-beam: 16 / 32 / 48 beams; 32-beam nuScenes: 8 / 16 / 24 beams).
 const std::vector<int64_t>& cross_sensor_beams(Benchmark benchmark, Severity severity);
 

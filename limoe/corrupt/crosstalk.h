@@ -14,7 +14,7 @@ struct CrosstalkParams {
   double noise_scale = 3.0; // each of x, y, z, intensity += N(0, 1) · noise_scale
 };
 
-// FORMATS.md §3.1 row 6. SemanticKITTI-C: 0.006 / 0.008 / 0.010. nuScenes-C: 0.03 light; moderate
+// docs/formats.md §3.1 row 6. SemanticKITTI-C: 0.006 / 0.008 / 0.010. nuScenes-C: 0.03 light; moderate
 // and heavy are not stated in the Robo3D repo, we use 0.04 / 0.05 (the SemanticKITTI-C steps
 // 1 : 4/3 : 5/3 applied to 0.03).
 CrosstalkParams crosstalk_params(Benchmark benchmark, Severity severity);

@@ -21,7 +21,7 @@ struct FogParams {
   bool round_hard_step = false;
 };
 
-// FORMATS.md §3.1 row 1: β = 0.008 / 0.05 / 0.2 for both benchmarks.
+// docs/formats.md §3.1 row 1: β = 0.008 / 0.05 / 0.2 for both benchmarks.
 FogParams fog_params(Benchmark benchmark, Severity severity);
 
 // Per scan: α ~ U(alphas). Hard step I ← exp(-2αr)·I. Soft step per point, with the table entry

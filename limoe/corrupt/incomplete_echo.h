@@ -17,7 +17,7 @@ struct IncompleteEchoParams {
   std::vector<std::string> classes;  // vehicle class names, looked up in the label map
 };
 
-// FORMATS.md §3.1 row 7 / §3.2 item 7: 0.75 / 0.85 / 0.95 for both benchmarks. Classes:
+// docs/formats.md §3.1 row 7 / §3.2 item 7: 0.75 / 0.85 / 0.95 for both benchmarks. Classes:
 // SemanticKITTI car, bicycle, motorcycle, truck, other-vehicle; nuScenes bicycle, bus, car,
 // construction_vehicle, motorcycle, trailer, truck.
 IncompleteEchoParams incomplete_echo_params(Benchmark benchmark, Severity severity);

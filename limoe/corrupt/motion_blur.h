@@ -12,7 +12,7 @@ struct MotionBlurParams {
   double trans_std = 0.2;  // σ [m] of the global translation t ~ N(0, σ) per axis
 };
 
-// FORMATS.md §3.1 row 4. SemanticKITTI-C: 0.20 / 0.25 / 0.30. nuScenes-C: 0.20 light; moderate and
+// docs/formats.md §3.1 row 4. SemanticKITTI-C: 0.20 / 0.25 / 0.30. nuScenes-C: 0.20 light; moderate and
 // heavy are not stated in the Robo3D repo, we use 0.25 / 0.30 (the SemanticKITTI-C steps).
 MotionBlurParams motion_blur_params(Benchmark benchmark, Severity severity);
 

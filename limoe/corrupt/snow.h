@@ -32,7 +32,7 @@ struct SnowParams {
   std::vector<std::string> ground_classes;  // for the noise floor estimate
 };
 
-// FORMATS.md §3.1 row 3: snowfall 0.5 / 1.0 / 2.5 mm/h, terminal velocity 2.0 / 1.6 / 1.6 m/s,
+// docs/formats.md §3.1 row 3: snowfall 0.5 / 1.0 / 2.5 mm/h, terminal velocity 2.0 / 1.6 / 1.6 m/s,
 // both benchmarks; beam divergence 0.003 rad, noise floor 0.7 (§3.2 item 3).
 SnowParams snow_params(Benchmark benchmark, Severity severity);
 

@@ -21,7 +21,7 @@ struct WetGroundParams {
   std::vector<std::string> ground_classes;  // looked up in the label map
 };
 
-// FORMATS.md §3.1 row 2. Water height 0.2 / 1.0 / 1.2 mm for both; noise floor SemanticKITTI-C
+// docs/formats.md §3.1 row 2. Water height 0.2 / 1.0 / 1.2 mm for both; noise floor SemanticKITTI-C
 // 0.3 / 0.3 / 0.7, nuScenes-C 0.2 / 0.3 / 0.7. Ground: SemanticKITTI road, parking, sidewalk,
 // other-ground; nuScenes driveable_surface, other_flat, sidewalk.
 WetGroundParams wet_ground_params(Benchmark benchmark, Severity severity);

@@ -14,7 +14,7 @@ bool is_flat_kitti_layout(const std::string& root);
 
 // Opens the flat layout; every scan must have its label file (checked here, naming the file).
 // Robo3D writes the raw ids 21 (fog), 22 (snow), 23 (crosstalk) on corrupted points (41-43 in
-// nuScenes-C), which no label map knows: they read as ignore (FORMATS.md §3).
+// nuScenes-C), which no label map knows: they read as ignore (docs/formats.md §3).
 std::unique_ptr<Dataset> open_flat_kitti(const std::string& root, const std::string& label_map);
 
 }  // namespace limoe::data

@@ -12,7 +12,7 @@
 
 namespace limoe::data {
 
-// One dataset's label convention. Train ids are 0..C-1; ignore_index() == C (DESIGN.md §3).
+// One dataset's label convention. Train ids are 0..C-1; ignore_index() == C (docs/architecture.md §3).
 struct LabelMap {
   std::string name;                                 // e.g. "semantickitti"
   std::string path;                                 // JSON file it came from ("" when built in code)

@@ -76,7 +76,7 @@ class NuScenesTables {
 
   Mat4 sensor_to_ego(const NuSampleData& sd) const;  // calibrated_sensor as 4x4
   Mat4 ego_to_global(const NuSampleData& sd) const;  // ego_pose at sd's time as 4x4
-  // Full chain inv(cam2ego) · inv(ego2global(t_cam)) · ego2global(t_lidar) · lidar2ego (FORMATS 2.5).
+  // Full chain inv(cam2ego) · inv(ego2global(t_cam)) · ego2global(t_lidar) · lidar2ego (docs/formats.md 2.5).
   Mat4 lidar_to_camera(const NuSampleData& lidar, const NuSampleData& camera) const;
 
  private:

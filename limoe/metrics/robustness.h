@@ -56,7 +56,7 @@ struct RobustnessReport {
 
 // `miou`: corruption -> the model's mIoU in percent, either {light, moderate, heavy} or a single
 // average. With three values and a baseline that has per-severity numbers, CE uses the sums over
-// the levels (FORMATS.md §3.3); otherwise the averages, which is the same quantity. `order` fixes
+// the levels (docs/formats.md §3.3); otherwise the averages, which is the same quantity. `order` fixes
 // the report order (default: Robo3D order, then any others alphabetically).
 RobustnessReport compute_robustness(const std::map<std::string, std::vector<double>>& miou, double clean_miou,
                                     const RobustnessBaseline& baseline, const std::vector<std::string>& order = {});

@@ -1,5 +1,5 @@
 // CPU kernels of limoe::devoxelize: trilinear interpolation of voxel features at points, over
-// the voxels present among the 8 around each point (DESIGN.md §5), and its backward.
+// the voxels present among the 8 around each point (docs/architecture.md §5), and its backward.
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>

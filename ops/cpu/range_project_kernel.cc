@@ -1,4 +1,4 @@
-// CPU kernel of limoe::range_project: DESIGN.md §4 eq. 1 (UPSTREAM.md §1.5), computed in double
+// CPU kernel of limoe::range_project: docs/architecture.md §4 eq. 1 (docs/upstream.md §1.5), computed in double
 // for float and double input, floored and clamped to the image.
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>

@@ -1,5 +1,5 @@
 // Grow-only per-thread scratch buffers for the kernels' temporaries. Fresh memory costs a page
-// fault per 4 KiB on these VMs (TOOLCHAIN.md trap 9), so buffers that every call needs again are
+// fault per 4 KiB on these VMs (docs/toolchain.md trap 9), so buffers that every call needs again are
 // kept by the thread that asked for them. Not for: outputs (those are tensors the caller owns).
 #pragma once
 

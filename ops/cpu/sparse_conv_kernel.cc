@@ -4,7 +4,7 @@
 // (offset ascending, pair ascending), so results are bit-identical for any thread count and no
 // atomics are needed. Weight gradients go per fixed output superblock into private partials
 // that are added in superblock order. No BLAS call runs inside a parallel region (the
-// OpenBLAS-vs-OpenMP oversubscription trap of TOOLCHAIN.md §8).
+// OpenBLAS-vs-OpenMP oversubscription trap of docs/toolchain.md §8).
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>

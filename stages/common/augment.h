@@ -1,4 +1,4 @@
-// Seeded point-cloud augmentations of DESIGN.md section 7 on limoe::data::Scan: random flips of
+// Seeded point-cloud augmentations of docs/architecture.md section 7 on limoe::data::Scan: random flips of
 // x and y, rotation about z, uniform scaling. Not for: Robo3D corruptions or image augmentation.
 #pragma once
 

@@ -9,7 +9,7 @@
 
 namespace limoe::stages {
 
-// UPSTREAM.md 1.2 UpsampleHead: Conv2d 1x1 (in -> dim, with bias), bilinear upsampling with
+// docs/upstream.md 1.2 UpsampleHead: Conv2d 1x1 (in -> dim, with bias), bilinear upsampling with
 // align_corners = true to the image size, then L2 normalisation over channels.
 class Head2dImpl : public torch::nn::Module {
  public:
@@ -24,7 +24,7 @@ class Head2dImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Head2d);
 
-// UPSTREAM.md 1.2 LinearHead (dropout 0): Linear(in -> dim), then L2 normalisation per row.
+// docs/upstream.md 1.2 LinearHead (dropout 0): Linear(in -> dim), then L2 normalisation per row.
 class Head3dImpl : public torch::nn::Module {
  public:
   Head3dImpl(int64_t in_channels, int64_t dim);

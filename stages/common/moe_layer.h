@@ -1,4 +1,4 @@
-// The mixture-of-experts layer of CML and SMS (DESIGN.md section 7, paper eq. 5/6 and Alg. 1-2),
+// The mixture-of-experts layer of CML and SMS (docs/architecture.md section 7, paper eq. 5/6 and Alg. 1-2),
 // plus the concat/add/average mixing strategies of the ablations. Not for: bringing expert outputs
 // to the points (Range2Point, Voxel2Point, devoxelize) -- the caller aligns them first.
 #pragma once

@@ -1,4 +1,4 @@
-// Superpixel / superpoint mean pooling of stage 1 (UPSTREAM.md 1.6): pairs and pixels of a batch
+// Superpixel / superpoint mean pooling of stage 1 (docs/upstream.md 1.6): pairs and pixels of a batch
 // of camera views carry global superpixel ids, the 3D and 2D embeddings are averaged per id, and
 // only superpixels with at least one paired point are kept. Not for: the loss (losses/).
 #pragma once

@@ -1,4 +1,4 @@
-// LrSchedule: the closed-form OneCycle of DESIGN.md 7.1, evaluated afresh every step.
+// LrSchedule: the closed-form OneCycle of docs/architecture.md 7.1, evaluated afresh every step.
 #include "stages/engine/one_cycle.h"
 
 #include <cmath>

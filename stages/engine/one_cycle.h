@@ -1,5 +1,5 @@
 // Learning-rate schedules applied per step to every optimizer group: OneCycle (cosine or linear
-// annealing, DESIGN.md 7.1) and constant. Not for: building the optimizer (optimizer.h).
+// annealing, docs/architecture.md 7.1) and constant. Not for: building the optimizer (optimizer.h).
 #pragma once
 
 #include <torch/torch.h>
@@ -20,7 +20,7 @@ struct SchedulerConfig {
   double final_div_factor = 100.0;
   std::string anneal = "cos";
   // When on, AdamW's beta1 moves inversely to the lr: max_momentum at the ends, base_momentum at
-  // the peak (as PyTorch's OneCycleLR). Off by default (DESIGN.md 7.1).
+  // the peak (as PyTorch's OneCycleLR). Off by default (docs/architecture.md 7.1).
   bool cycle_momentum = false;
   double base_momentum = 0.85;
   double max_momentum = 0.95;

@@ -33,7 +33,7 @@ bool is_split_file(const std::string& s) {
   return s.find('/') != std::string::npos || (s.size() > 4 && s.compare(s.size() - 4, 4, ".txt") == 0);
 }
 
-// The official SemanticKITTI sequences of a split name (FORMATS.md §1).
+// The official SemanticKITTI sequences of a split name (docs/formats.md §1).
 std::vector<std::string> kitti_split_sequences(const std::string& split) {
   if (split == "train") return {"00", "01", "02", "03", "04", "05", "06", "07", "09", "10"};
   if (split == "val") return {"08"};

@@ -1,4 +1,4 @@
-// TorchScript export of trained segmentors (DESIGN.md section 9): a file whose
+// TorchScript export of trained segmentors (docs/architecture.md section 9): a file whose
 // forward(points: Tensor[N, 4] float32) -> Tensor[N, C] gives the logits of a single-view model
 // or of the SMS ensemble, for any N, loadable with torch::jit::load / torch.jit.load once
 // liblimoe_ops is loaded. Not for: training, batches of several scans (one scan per call) or the

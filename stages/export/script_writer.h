@@ -1,6 +1,6 @@
 // Writes TorchScript source for an exported model: fresh local names, indented lines, weights
 // copied into the module as parameters/buffers, and define() with a resolver that sees
-// torch.ops.limoe (TOOLCHAIN.md section 2). Not for: what a particular net computes
+// torch.ops.limoe (docs/toolchain.md section 2). Not for: what a particular net computes
 // (stages/export/script_nets.h) or saving files (stages/export/export_model.h).
 #pragma once
 

@@ -16,7 +16,7 @@ namespace limoe::stages::losses {
 // BF1 = 2 Prec Rec / (Prec + Rec + 1e-7); loss = mean over (b, c) of 1 - BF1.
 // Ignore handling:
 //  - ignore_index in [0, C): it is one more one-hot class (FRNet, whose heads include the ignore
-//    class; UPSTREAM.md 2.5), exactly the formula above.
+//    class; docs/upstream.md 2.5), exactly the formula above.
 //  - ignore_index outside [0, C) (this project's ignore = C): ignored pixels (empty pixels of the
 //    range image included) are taken out: they are left out of every 3x3 max, and Y_b, P_b are 0
 //    there, so they neither are nor create boundaries. An image with no labelled pixel gives

@@ -11,7 +11,7 @@ namespace limoe::stages::losses {
 // Which denominator the softmax uses.
 enum class ContrastiveForm {
   // loss_i = -log( exp(s_ii) / sum_j exp(s_ij) ): CE(k q^T / tau, arange), the form of the
-  // released code (UPSTREAM.md 1.6). The default.
+  // released code (docs/upstream.md 1.6). The default.
   kReleased,
   // loss_i = -log( exp(s_ii) / sum_{j != i} exp(s_ij) ): the paper's eq. 3 as printed (with the
   // minus sign the printed equation drops). It can be negative and needs S >= 2.

@@ -30,7 +30,7 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
     if (c.embed_dim < 1) model.fail("embed_dim", "must be >= 1");
     model.finish();
   }
-  // Stage 1 validates nothing (UPSTREAM.md 1.3: no validation); a shared dataset base may still
+  // Stage 1 validates nothing (docs/upstream.md 1.3: no validation); a shared dataset base may still
   // name a val set for the later stages.
   c.train_data = DataParts::read(root, ValData::kIgnore).train;
   if (root.has("pretrain")) {
@@ -57,7 +57,7 @@ PretrainModelImpl::PretrainModelImpl(const nlohmann::json& backbone_cfg, const n
                                      int64_t embed_dim) {
   backbone = register_module("backbone", backbones::build_backbone(backbone_cfg, "model.backbone"));
   image_encoder = register_module("image_encoder", backbones::build_image_encoder(encoder_cfg, "model.image_encoder"));
-  // The teacher is frozen (UPSTREAM.md 1.2): no gradient, eval mode (set_train_mode keeps it).
+  // The teacher is frozen (docs/upstream.md 1.2): no gradient, eval mode (set_train_mode keeps it).
   for (auto& p : image_encoder->parameters()) p.set_requires_grad(false);
   head_2d = register_module("head_2d", Head2d(image_encoder->feature_dim(), embed_dim));
   head_3d = register_module("head_3d", Head3d(backbone->feature_dim(), embed_dim));

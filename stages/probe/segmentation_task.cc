@@ -196,7 +196,7 @@ NamedParameters SegmentationTask::trainable_parameters(torch::nn::Module& model)
 
 void SegmentationTask::set_train_mode(torch::nn::Module& model) {
   model.train();
-  // Linear probing keeps the backbone in eval mode: BN statistics and dropout frozen (UPSTREAM 5.6).
+  // Linear probing keeps the backbone in eval mode: BN statistics and dropout frozen (docs/upstream.md 5.6).
   if (frozen())
     if (auto* m = dynamic_cast<SegmentationModelImpl*>(&model)) m->backbone->eval();
 }

@@ -27,7 +27,7 @@
 
 namespace limoe::stages {
 
-// Weights of the loss terms (paper appendix / DESIGN.md 7: fused CE; range CE + 2 Lovasz +
+// Weights of the loss terms (paper appendix / docs/architecture.md 7: fused CE; range CE + 2 Lovasz +
 // Boundary on the range-image logits; voxel CE + 2 Lovasz; point CE).
 struct SmsLossWeights {
   double fused_ce = 1.0;

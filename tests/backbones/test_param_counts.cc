@@ -1,4 +1,4 @@
-// Paper-size parameter counts (DESIGN.md section 6, per component from UPSTREAM.md), the
+// Paper-size parameter counts (docs/architecture.md section 6, per component from docs/upstream.md), the
 // registry and the strict config readers. No forward pass here.
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
@@ -64,7 +64,7 @@ TEST_CASE("FRNet from its base config has the paper's parameter count", "[backbo
   auto net = bb::build_backbone(limoe::test::base_backbone_config("frnet.json"));
   REQUIRE(net->type_name() == "frnet");
   CHECK(bb::count_parameters(*net) == 10027829);
-  // UPSTREAM.md section 2.8, component by component.
+  // docs/upstream.md section 2.8, component by component.
   CHECK(count_child(*net, "pre_norm") + count_child(*net, "encoder_mlp") +
             count_child(*net, "compression") == 112288);
   CHECK(count_child(*net, "stem") == 231040);

@@ -17,7 +17,7 @@ endif()
 
 add_executable(export_consumer consumer.cc)
 # --no-as-needed: nothing calls into liblimoe_ops directly, but its TORCH_LIBRARY registration must
-# run before torch::jit::load resolves ops.limoe.* (TOOLCHAIN.md pitfall 4).
+# run before torch::jit::load resolves ops.limoe.* (docs/toolchain.md pitfall 4).
 target_link_libraries(export_consumer PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed)
 limoe_warnings(export_consumer)
 

@@ -1,6 +1,6 @@
 // A user's program: loads an exported LiMoE model with torch::jit::load and checks its logits
 // against reference logits of the native model. Links LibTorch and liblimoe_ops ONLY (no LiMoE
-// headers, no model classes), which is what DESIGN.md section 9 promises.
+// headers, no model classes), which is what docs/architecture.md section 9 promises.
 // Not for: writing the reference (write_fixture.cc).
 #include <torch/script.h>
 #include <torch/serialize.h>

@@ -1,5 +1,5 @@
 # ops_tests: liblimoe_ops against independent references (slow loops, dense convolution, the
-# formulas of DESIGN.md §4-5), gradients vs central differences, determinism, errors.
+# formulas of docs/architecture.md §4-5), gradients vs central differences, determinism, errors.
 limoe_add_test_binary(ops_tests
   test_registration.cc
   test_voxelize.cc

@@ -36,7 +36,7 @@ struct Pair {
   bool operator==(const Pair& o) const { return k == o.k && out == o.out && in == o.in; }
 };
 
-// Brute force straight from DESIGN.md §5: for each output, offset and input, test the rule.
+// Brute force straight from docs/architecture.md §5: for each output, offset and input, test the rule.
 std::vector<Pair> brute_force(const at::Tensor& in, const at::Tensor& out, int64_t K, int64_t s,
                               int64_t d, bool transposed) {
   auto ia = in.accessor<int32_t, 2>();

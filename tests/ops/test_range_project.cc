@@ -1,4 +1,4 @@
-// limoe::range_project against the formula of UPSTREAM.md §1.5 written out per point, hand-made
+// limoe::range_project against the formula of docs/upstream.md §1.5 written out per point, hand-made
 // points with known pixels, and the real SemanticKITTI scan (all 64 rings land on 64 rows).
 #include <ATen/ATen.h>
 
@@ -16,7 +16,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// UPSTREAM.md §1.5 in its own words: yaw = -atan2(y, x), u = 0.5 (yaw / pi + 1) W.
+// docs/upstream.md §1.5 in its own words: yaw = -atan2(y, x), u = 0.5 (yaw / pi + 1) W.
 void reference_pixel(double x, double y, double z, int64_t H, int64_t W, double up, double down,
                      int64_t& row, int64_t& col, double& depth) {
   depth = std::sqrt(x * x + y * y + z * z);
@@ -85,7 +85,7 @@ TEST_CASE("range_project puts the 64 KITTI rings on 64 rows", "[ops][range_proje
   std::vector<float> raw(124668 * 4);
   in.read(reinterpret_cast<char*>(raw.data()), raw.size() * sizeof(float));
   at::Tensor xyz = at::from_blob(raw.data(), {124668, 4}, at::kFloat).slice(1, 0, 3).contiguous();
-  // MANIFEST.md §1.1: with 64 x 1024 and +3 / -25 degrees all 64 rows are used.
+  // docs/fixtures.md §1.1: with 64 x 1024 and +3 / -25 degrees all 64 rows are used.
   auto [rows, cols, depth] = limoe::ops::range_project(xyz, 64, 1024, 3.0, -25.0);
   CHECK(std::get<0>(at::_unique(rows)).numel() == 64);
   CHECK(rows.min().item<int64_t>() == 0);

@@ -1,4 +1,4 @@
-// Every schema of DESIGN.md §5 is registered with the expected signature, a CPU kernel and (when
+// Every schema of docs/architecture.md §5 is registered with the expected signature, a CPU kernel and (when
 // differentiable) an Autograd kernel; the public wrapper equals a direct call of the CPU kernel.
 #include <ATen/ATen.h>
 #include <ATen/core/dispatch/Dispatcher.h>

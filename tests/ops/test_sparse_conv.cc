@@ -55,7 +55,7 @@ at::Tensor dense_weight(const at::Tensor& w, int64_t K, bool transposed) {
                     : v.permute({4, 3, 0, 1, 2}).contiguous();
 }
 
-// The dense reference of DESIGN.md §5 read at out_coords.
+// The dense reference of docs/architecture.md §5 read at out_coords.
 at::Tensor dense_reference(const at::Tensor& feats, const at::Tensor& coords,
                            const at::Tensor& weight, int64_t K, int64_t s, int64_t d,
                            bool transposed, const at::Tensor& out_coords, int64_t batches) {

@@ -41,7 +41,7 @@ def kernel_offsets(K, d):
 
 
 def dense_reference(feats, coords, weight, K, s, d, transposed, out_coords, batches, half=8):
-    """DESIGN.md §5: dense conv3d / conv_transpose3d on a grid, read at out_coords."""
+    """docs/architecture.md §5: dense conv3d / conv_transpose3d on a grid, read at out_coords."""
     pad = (K - 1) // 2 * d if K % 2 else 0
     cin, cout = weight.shape[1], weight.shape[2]
     w = weight.view(K, K, K, cin, cout)

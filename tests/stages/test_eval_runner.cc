@@ -175,7 +175,7 @@ TEST_CASE("evaluate_robustness: every corrupted set, the clean set, CE and RR fr
   auto d = mixture_data();
   d.max_scans = 2;
   CHECK(run.clean.confusion.counts() == limoe::stages::evaluate_segmentor(model, d).confusion.counts());
-  // CE / RR by hand with the nuScenes-C MinkUNet-18 averages (FORMATS.md §3.3): beam 68.54, cross 26.58.
+  // CE / RR by hand with the nuScenes-C MinkUNet-18 averages (docs/formats.md §3.3): beam 68.54, cross 26.58.
   const double clean_miou = 100.0 * run.clean.confusion.miou();
   REQUIRE(run.report.corruptions.size() == 2);
   double mce = 0, mrr = 0;

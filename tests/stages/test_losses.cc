@@ -157,7 +157,7 @@ TEST_CASE("cross_entropy: hand values, ignore, weights, image layout", "[stages]
 }
 
 TEST_CASE("lovasz_softmax: hand value over present classes", "[stages][losses][lovasz]") {
-  // Worked by hand (DESIGN 7.1). Class 0: fg (1,1,0), errors (0.2, 0.6, 0.3); sorted 0.6 (g 1),
+  // Worked by hand (docs/architecture.md 7.1). Class 0: fg (1,1,0), errors (0.2, 0.6, 0.3); sorted 0.6 (g 1),
   // 0.3 (g 0), 0.2 (g 1); G = 2; J = 1 - (1/2, 1/3, 0) = (1/2, 2/3, 1); w = (1/2, 1/6, 1/3);
   // loss_0 = 0.3 + 0.05 + 0.2/3 = 5/12. Class 1: fg (0,0,1), same errors; sorted g (0, 1, 0),
   // G = 1; J = (1/2, 1, 1); w = (1/2, 1/2, 0); loss_1 = 0.45. Mean = 13/30.

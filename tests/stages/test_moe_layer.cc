@@ -1,4 +1,4 @@
-// MoE layer (DESIGN.md section 7): parameter layout, hand-computed outputs, the noise rule,
+// MoE layer (docs/architecture.md section 7): parameter layout, hand-computed outputs, the noise rule,
 // zero-init gates, gradients (central differences in double), mixing strategies, errors.
 #include "stages/common/moe_layer.h"
 

@@ -1,4 +1,4 @@
-// OneCycle against its closed form (DESIGN.md 7.1), written out here independently.
+// OneCycle against its closed form (docs/architecture.md 7.1), written out here independently.
 #include <cmath>
 
 #include "stages/engine/one_cycle.h"

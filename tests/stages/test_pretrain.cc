@@ -246,7 +246,7 @@ TEST_CASE("stage 1: one step on the real nuScenes keyframe (6 cameras, calibrati
       (root / "n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin").string());
   scan.id = "ca9a282c";
   REQUIRE(scan.num_points() == 34688);
-  // MANIFEST.md: points inside each image (depth > 1 m, 1-px margin).
+  // docs/fixtures.md: points inside each image (depth > 1 m, 1-px margin).
   const std::map<std::string, int64_t> manifest_pairs{{"CAM_FRONT", 3053}, {"CAM_FRONT_RIGHT", 3076},
                                                       {"CAM_FRONT_LEFT", 3696}, {"CAM_BACK", 4820},
                                                       {"CAM_BACK_LEFT", 4089}, {"CAM_BACK_RIGHT", 3369}};

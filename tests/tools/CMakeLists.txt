@@ -47,7 +47,7 @@ limoe_tool_test(corrupt_fixture ok "beam_missing/light" corrupt --input ${FX}/sq
 limoe_tool_test(corrupt_bad_name fail "no_such" corrupt --input ${FX}/squeezesegv3/sample_data --sequences 00
   --label-dir velodyne --output ${SCRATCH}/corrupt2 --corruptions no_such)
 
-# models: paper-size counts of DESIGN.md section 6, tiny configs, every net of a stage config
+# models: paper-size counts of docs/architecture.md section 6, tiny configs, every net of a stage config
 limoe_tool_test(models_paper ok "37,927,968" models)
 limoe_tool_test(models_tiny ok "minkunet34-tiny.json" models --tiny)
 limoe_tool_test(models_sms_config ok "model.nets.range.backbone" models --config ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34_moe-100e-1pct_nuscenes.json)

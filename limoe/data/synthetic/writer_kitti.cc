@@ -1,4 +1,4 @@
-// write_kitti_layout(): a SemanticKITTI-style sequence of synthetic scans (FORMATS.md §1).
+// write_kitti_layout(): a SemanticKITTI-style sequence of synthetic scans (docs/formats.md §1).
 #include <cstdio>
 #include <filesystem>
 #include <sstream>

@@ -1,4 +1,4 @@
-// write_nuscenes_layout(): synthetic scans as a nuScenes v1.0 + lidarseg dataset (FORMATS.md §2):
+// write_nuscenes_layout(): synthetic scans as a nuScenes v1.0 + lidarseg dataset (docs/formats.md §2):
 // tables with deterministic tokens, a moving ego with one ego_pose per sample_data, and cameras
 // whose timestamps (and renderings) differ from the LiDAR's.
 #include <nlohmann/json.hpp>

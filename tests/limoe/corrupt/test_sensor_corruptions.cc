@@ -200,7 +200,7 @@ TEST_CASE("incomplete echo removes int(ratio·count) of each vehicle class and n
     CHECK(limoe::test::same_bits(out.scan.points, scan.points.index_select(0, out.source)));
     CHECK(limoe::test::same_bits(out.scan.labels, scan.labels.index_select(0, out.source)));
   }
-  // Frame 0 has cars (train 0: 4234 points) and other-vehicle/truck counts from MANIFEST.md.
+  // Frame 0 has cars (train 0: 4234 points) and other-vehicle/truck counts from docs/fixtures.md.
   CHECK(before.at(lm.class_index("car")) == 4234);
   // A class with <= 10 points is left alone.
   const limoe::data::Scan small = limoe::test::ring_scan(64, /*cars=*/10);

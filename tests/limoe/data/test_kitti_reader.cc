@@ -1,4 +1,4 @@
-// SemanticKITTI-layout reader on the real fixtures (counts from fixtures/MANIFEST.md) and on a
+// SemanticKITTI-layout reader on the real fixtures (counts from docs/fixtures.md) and on a
 // small layout written here; calibration, projection into image_2, palette PNGs, ring recovery.
 #include <ATen/ATen.h>
 
@@ -74,7 +74,7 @@ TEST_CASE("SemanticKITTI seq 00 with labels beside the scans reads with the MANI
   CHECK(s.points.select(1, 0).min().item<float>() == Approx(-78.09).margin(0.01));
   CHECK(s.points.select(1, 0).max().item<float>() == Approx(77.97).margin(0.01));
   CHECK(s.points.select(1, 3).max().item<float>() == Approx(0.99).margin(0.005));
-  // MANIFEST §1.1 histogram after learning_map {0:4886, 1:4234, 8:88, ...}, shifted to the mmdet3d ids.
+  // docs/fixtures.md §1.1 histogram after learning_map {0:4886, 1:4234, 8:88, ...}, shifted to the mmdet3d ids.
   const Hist want{{19, 4886}, {0, 4234}, {7, 88},   {8, 35281}, {9, 3268},  {10, 26360}, {12, 18268},
                   {13, 370},  {14, 27123}, {15, 1192}, {16, 2964}, {17, 532}, {18, 102}};
   CHECK(id_histogram(s.labels) == want);
@@ -147,7 +147,7 @@ TEST_CASE("seq 00 frame 0 projects 19 369 points into a 1241x376 image_2", "[dat
       fixture("squeezesegv3/sample_data/sequences/00/velodyne/000000.label").string(), scan.num_points());
   const auto pairs = limoe::geometry::project_to_camera(scan.points, camera_from(calib, 2, 1241, 376), 0.0, 0.0);
   CHECK(pairs.size() == 19369);
-  // Road (raw 40) lands low in the image and buildings (50) higher up (MANIFEST: v ≈ 299 and ≈ 173).
+  // Road (raw 40) lands low in the image and buildings (50) higher up (docs/fixtures.md: v ≈ 299 and ≈ 173).
   const at::Tensor cls = raw.index_select(0, pairs.point_index);
   CHECK(pairs.v.index({cls == 40}).mean().item<double>() == Approx(299).margin(3));
   CHECK(pairs.v.index({cls == 50}).mean().item<double>() == Approx(173).margin(3));
@@ -176,7 +176,7 @@ TEST_CASE("KITTI object 000008 projects all 17 238 points into its 1242x375 imag
   const KittiCalib read = limoe::data::read_kitti_calib((dir / "000008.txt").string());
   CHECK(read.lidar_to_cam(2) == calib.lidar_to_cam(2));
 
-  // K · lidar_to_cam equals mmdet3d's lidar2img = P2 · R0_rect · Tr_velo_to_cam (MANIFEST: atol 1e-4).
+  // K · lidar_to_cam equals mmdet3d's lidar2img = P2 · R0_rect · Tr_velo_to_cam (docs/fixtures.md: atol 1e-4).
   const auto lidar2img = limoe::test::mat4_from_json_file(json, {"cams", "CAM2", "lidar2img"});
   const auto kt = k_times_t(read.intrinsics(2), read.lidar_to_cam(2));
   for (int i = 0; i < 12; ++i) CHECK(kt[i] == Approx(lidar2img[i]).margin(1e-4));

@@ -1,4 +1,4 @@
-// nuScenes reader: the real .pcd.bin files, the real demo key frame and its calibration (MANIFEST
+// nuScenes reader: the real .pcd.bin files, the real demo key frame and its calibration (docs/fixtures.md
 // §1.3 counts), the v1.0 table reader on the Lyft tables, and a small hand-checkable layout.
 #include <ATen/ATen.h>
 #include <Eigen/Dense>
@@ -52,7 +52,7 @@ void pose_fields(json& rec, const Eigen::Matrix4d& m) {
   rec["rotation"] = {q.w(), q.x(), q.y(), q.z()};
 }
 
-// FORMATS.md 2.5 step by step with Eigen's quaternions: lidar -> ego -> global -> ego(t_C) -> camera.
+// docs/formats.md 2.5 step by step with Eigen's quaternions: lidar -> ego -> global -> ego(t_C) -> camera.
 Eigen::Vector3d chain_reference(const Eigen::Vector3d& p, const json& cs_l, const json& pose_l, const json& pose_c,
                                 const json& cs_c) {
   auto rot = [](const json& r) {

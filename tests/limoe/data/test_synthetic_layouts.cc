@@ -154,7 +154,7 @@ TEST_CASE("synthetic nuScenes layout reads back through NuScenesDataset with a m
       if (c == 0) CHECK(a.rate() >= 0.95);
       projected += a.projected;
       agree += a.agree;
-      // Skipping the ego-pose hop (inv(cam2ego) * lidar2ego) must project worse (FORMATS 2.5).
+      // Skipping the ego-pose hop (inv(cam2ego) * lidar2ego) must project worse (docs/formats.md 2.5).
       const auto naive = limoe::data::mat4_mul(limoe::data::rigid_inverse(t.sensor_to_ego(cam_sd)), l2e);
       const auto b = limoe::test::mask_agreement(r.points, r.labels, r.cameras[c], naive);
       naive_projected += b.projected;

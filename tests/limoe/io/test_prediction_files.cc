@@ -19,10 +19,10 @@
 namespace fs = std::filesystem;
 
 TEST_CASE("inverse_label_map reproduces learning_map_inv and the nuScenes category indices", "[io][eval]") {
-  // FORMATS.md §1.3 learning_map_inv 1..19 (mmdet3d ids 0..18), then ignore -> 0 "unlabeled".
+  // docs/formats.md §1.3 learning_map_inv 1..19 (mmdet3d ids 0..18), then ignore -> 0 "unlabeled".
   const std::vector<int64_t> kitti = {10, 11, 15, 18, 20, 30, 31, 32, 40, 44, 48, 49, 50, 51, 70, 71, 72, 80, 81, 0};
   CHECK(limoe::io::inverse_label_map(limoe::data::LabelMap::load("semantickitti")) == kitti);
-  // FORMATS.md §2.4: a category index of every class (the named one where a name matches).
+  // docs/formats.md §2.4: a category index of every class (the named one where a name matches).
   const std::vector<int64_t> nus = {9, 14, 15, 17, 18, 21, 2, 12, 22, 23, 24, 25, 26, 27, 28, 30, 0};
   CHECK(limoe::io::inverse_label_map(limoe::data::LabelMap::load("nuscenes")) == nus);
   // Every inverse maps back to its class.
@@ -68,7 +68,7 @@ TEST_CASE(".label predictions read back through the KITTI reader give the same t
     }
     if (r[i] == 40) CHECK(v[i] == 40u);
   }
-  CHECK(moving == 88);  // MANIFEST: 255:88
+  CHECK(moving == 88);  // docs/fixtures.md: 255:88
   // Bad ids name the file.
   CHECK_THROWS_WITH(limoe::io::write_kitti_label_file((root / "bad.label").string(), at::tensor({0, 25}, at::kLong), inv),
                     Catch::Contains("bad.label") && Catch::Contains("25"));
