@@ -47,8 +47,8 @@ def conv3x3(cin, cout, stride=1):
 
 # ------------------------------------------------------------------ test-time preprocessing
 
-def range_interpolation(points: np.ndarray, H: int, W: int, fov_up: float, fov_down: float
-                        ) -> Tuple[np.ndarray, Dict]:
+def range_interpolation(points: np.ndarray, H: int, W: int, fov_up: float, fov_down: float,
+                        tie_break: str = "numpy") -> Tuple[np.ndarray, Dict]:
     """FRNet RangeInterpolation.transform at test time (no labels), float32 numpy like upstream.
 
     Every point is projected to the (H, W) grid; points are written far-to-near (argsort of depth,
@@ -58,7 +58,13 @@ def range_interpolation(points: np.ndarray, H: int, W: int, fov_up: float, fov_d
     point = float32 mean of the two owners' (x, y, z, i); new points are appended in row-major
     pixel order. The upstream loop updates the mask as it goes, but a pixel can only be filled when
     its right neighbour is valid, so that update never changes a later decision: the vectorised
-    form below is equivalent."""
+    form below is equivalent.
+
+    tie_break: upstream writes in `np.argsort(depth)[::-1]` order, numpy's default (unstable)
+    sort, so which of two points at the SAME float32 depth owns a pixel depends on numpy's sort
+    internals ("numpy", the default, reproduces that call on this numpy). "stable" makes it
+    implementable elsewhere: among equal depths the lowest point index owns the pixel (what a
+    stable ascending sort reversed gives). info["depth_ties"] lists every tied pixel either way."""
     pts = np.ascontiguousarray(points, dtype=np.float32)
     fov_up_r, fov_down_r = fov_up / 180.0 * np.pi, fov_down / 180.0 * np.pi
     fov = abs(fov_down_r) + abs(fov_up_r)
@@ -72,7 +78,12 @@ def range_interpolation(points: np.ndarray, H: int, W: int, fov_up: float, fov_d
     px = np.maximum(0, np.minimum(W - 1, np.floor(proj_x))).astype(np.int64)
     py = np.maximum(0, np.minimum(H - 1, np.floor(proj_y))).astype(np.int64)
 
-    order = np.argsort(depth)[::-1]                         # the same call as upstream
+    if tie_break == "numpy":
+        order = np.argsort(depth)[::-1]                     # the same call as upstream
+    elif tie_break == "stable":
+        order = np.argsort(depth, kind="stable")[::-1]
+    else:
+        raise ValueError(tie_break)
     proj_idx = np.full((H, W), -1, dtype=np.int64)
     proj_image = np.full((H, W, pts.shape[1]), -1, dtype=np.float32)
     proj_idx[py[order], px[order]] = np.arange(depth.shape[0])[order]
@@ -94,15 +105,17 @@ def range_interpolation(points: np.ndarray, H: int, W: int, fov_up: float, fov_d
     first = np.r_[True, ks[1:] != ks[:-1]]
     start = np.maximum.accumulate(np.where(first, np.arange(len(o)), 0))
     tie = (~first) & (ds == ds[start])
-    ambiguous = 0
+    ambiguous, ties = 0, []
     for i in np.nonzero(tie)[0]:
         a, b = o[start[i]], o[i]
         if a == 0 or b == 0 or not np.array_equal(pts[a], pts[b]):
             ambiguous += 1
+        r, c = int(py[a]), int(px[a])
+        ties.append(dict(row=r, col=c, points=[int(a), int(b)], owner=int(proj_idx[r, c])))
     frac_x, frac_y = proj_x - np.floor(proj_x), proj_y - np.floor(proj_y)
     near = lambda f: (f < 1e-4) | (f > 1 - 1e-4)
     info = dict(num_points=int(pts.shape[0]), num_interpolated=int(len(new)),
-                ambiguous_owner_pixels=int(ambiguous),
+                ambiguous_owner_pixels=int(ambiguous), depth_ties=ties, tie_break=tie_break,
                 point0_pixel_treated_empty=bool(proj_idx[py[0], px[0]] == 0),
                 interp_grid_border_points=int((near(frac_x) | near(frac_y)).sum()))
     return out, info
@@ -358,14 +371,16 @@ class FRNet(nn.Module):
 
 
 @torch.no_grad()
-def forward_points(model: FRNet, points: torch.Tensor, info: dict = None) -> torch.Tensor:
+def forward_points(model: FRNet, points: torch.Tensor, info: dict = None,
+                   tie_break: str = "numpy") -> torch.Tensor:
     """points [N, 4] float32 -> logits [N, num_classes] of the N input points (eval mode):
     RangeInterpolation on the fine grid, frustum coords on the network grid, forward, then the
     first N rows (FRHead.predict truncates to num_points)."""
     model.eval()
     cfg = model.cfg
     n = points.shape[0]
-    pts, rinfo = range_interpolation(points.numpy(), cfg["H"], cfg["interp_W"], cfg["fov_up"], cfg["fov_down"])
+    pts, rinfo = range_interpolation(points.numpy(), cfg["H"], cfg["interp_W"], cfg["fov_up"], cfg["fov_down"],
+                                     tie_break)
     if info is not None:
         info.update(rinfo)
     pts = torch.from_numpy(pts)

@@ -109,6 +109,8 @@ def main(argv=None):
     ap.add_argument("--scan", required=True, help=".bin (float32 x4) or .pcd.bin (float32 x5)")
     ap.add_argument("--load-dim", type=int, default=0, help="floats per point (default from the name)")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--tie-break", default="numpy", choices=["numpy", "stable"],
+                    help="FRNet RangeInterpolation owner of equal-depth points (see frnet.py)")
     ap.add_argument("--ddp-prefix", action="store_true", help="store keys as 'module.<key>'")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -121,7 +123,7 @@ def main(argv=None):
     info = {}
     t0 = time.time()
     if a.net == "frnet":
-        logits = frnet.forward_points(model, points, info)
+        logits = frnet.forward_points(model, points, info, a.tie_break)
         backbone_feats = None
     else:
         with torch.no_grad():

@@ -233,6 +233,13 @@ def test_range_interpolation():
     out2, info2 = frnet.range_interpolation(pts2, H, W, fu, fd)
     check(info2["num_interpolated"] == 1 and np.array_equal(out2[4], (pts2[1] + pts2[2]) / 2),
           "point 0's pixel gets an interpolated point when both neighbours are owned")
+    # equal depth on one pixel (same xyz, other intensity): "stable" -> the lower index owns it
+    rows3 = [_pt(9, 0, 3.0, W, H, fu, fd, 0.0), _pt(2, 1, 10.0, W, H, fu, fd, 0.1),
+             _pt(2, 1, 10.0, W, H, fu, fd, 0.7), _pt(4, 1, 10.0, W, H, fu, fd, 0.3)]
+    pts3 = np.array(rows3, dtype=np.float32)
+    out4, info4 = frnet.range_interpolation(pts3, H, W, fu, fd, tie_break="stable")
+    check(len(info4["depth_ties"]) == 1 and info4["depth_ties"][0]["owner"] == 1
+          and np.isclose(out4[4, 3], (0.1 + 0.3) / 2), f"stable tie-break: lowest index wins {info4['depth_ties']}")
     # the loop form of upstream, for random clouds, equals the vectorised one
     g = np.random.default_rng(0)
     cloud = g.normal(size=(3000, 4)).astype(np.float32) * np.array([20, 20, 2, 1], np.float32)
