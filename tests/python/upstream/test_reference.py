@@ -305,6 +305,83 @@ def test_counts():
     check(len(ren) == 378, f"LiMoE backbone entries 378, got {len(ren)}")
 
 
+# ------------------------------------------------------------------ whole MinkUNet vs a dense emulation
+
+def _dense_minkunet(bb, feats, coords, grid):
+    """The MinkUNet backbone on dense grids: each stride-s tensor is (values, occupancy mask);
+    submanifold conv = conv3d(padding 1) then mask, k2s2 = conv3d(stride 2) on the max-pooled mask,
+    transposed = conv_transpose3d then the encoder's mask at the finer stride. Independent of
+    sparse_ref's kernel maps."""
+    F_ = torch.nn.functional
+
+    def bn(m, x, mask):
+        y = F_.batch_norm(x, m.running_mean, m.running_var, m.weight, m.bias, False, 0.0, m.eps)
+        return y * mask
+
+    def conv(c, x, mask_in, mask_out):
+        if c.kernel_size == 1:
+            return torch.einsum("bcxyz,cd->bdxyz", x, c.kernel) * mask_out
+        if c.kernel_size == 3:
+            return F_.conv3d(x, _w3(c.kernel), padding=1) * mask_out
+        if not c.transposed:
+            return F_.conv3d(x, _w2(c.kernel), stride=2) * mask_out
+        return F_.conv_transpose3d(x, _w2(c.kernel).transpose(0, 1), stride=2) * mask_out
+
+    def convmodule(m, x, mi, mo):
+        layers = list(m.net)
+        y = bn(layers[1], conv(layers[0], x, mi, mo), mo)
+        return torch.relu(y) if len(layers) > 2 else y
+
+    def block(b, x, m):
+        n = list(b.net)
+        y = torch.relu(bn(n[1], conv(n[0], x, m, m), m))
+        y = bn(n[4], conv(n[3], y, m, m), m)
+        if isinstance(b.downsample, torch.nn.Identity):
+            r = x
+        else:
+            r = bn(b.downsample[1], conv(b.downsample[0], x, m, m), m)
+        return torch.relu(y + r)
+
+    x = _dense(coords, feats, grid)
+    m = _dense(coords, feats.new_ones(feats.shape[0], 1), grid)
+    for cm in bb.conv_input:
+        x = convmodule(cm, x, m, m)
+    laterals, masks = [x], [m]
+    for layer in bb.encoder:
+        mo = torch.nn.functional.max_pool3d(m, 2)
+        x = convmodule(layer[0], x, m, mo)
+        m = mo
+        for b in list(layer)[1:]:
+            x = block(b, x, m)
+        laterals.append(x)
+        masks.append(m)
+    for i, (up, blocks) in enumerate(bb.decoder):
+        mf = masks[-2 - i]
+        x = torch.cat([convmodule(up, x, m, mf), laterals[-2 - i]], dim=1)
+        m = mf
+        for b in blocks:
+            x = block(b, x, m)
+    return _read(x, coords)
+
+
+def test_minkunet_vs_dense_emulation():
+    g = torch.Generator().manual_seed(4)
+    from . import weights
+    model = mmdet3d_minkunet.MinkUNetBackbone(encoder_blocks=(1, 1, 1, 1), decoder_blocks=(1, 1, 1, 1))
+    weights.randomize_(model, 3)
+    model = model.double().eval()
+    grid = (32, 16, 16)
+    occ = torch.rand(grid, generator=g) < 0.1
+    xyz = torch.nonzero(occ)
+    coords = torch.cat([xyz, torch.zeros(xyz.shape[0], 1, dtype=torch.long)], 1).int()
+    feats = torch.randn(xyz.shape[0], 4, generator=g, dtype=torch.float64)
+    with torch.no_grad():
+        got = model(feats, coords)
+        ref = _dense_minkunet(model, feats, coords, grid)
+    check(float(ref.abs().mean()) > 1e-2, "dense emulation output not degenerate")
+    close(got, ref, "MinkUNet (sparse reference) vs dense emulation", 1e-9)
+
+
 # ------------------------------------------------------------------ whole nets, tiny input
 
 def test_tiny_forward():
@@ -325,6 +402,45 @@ def test_tiny_forward():
     pts = torch.randn(2000, 4, generator=g) * torch.tensor([15.0, 15.0, 1.0, 30.0])
     out = frnet.forward_points(f, pts)
     check(out.shape == (2000, 17) and bool(torch.isfinite(out).all()), "FRNet tiny forward")
+
+
+# ------------------------------------------------------------------ checkpoint container
+
+def test_checkpoint_container():
+    import os
+    import pickletools
+    import tempfile
+    import zipfile
+    from . import checkpoints
+    model = torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.BatchNorm1d(4))
+    meta = checkpoints.dataset_meta("semantickitti")
+    with tempfile.TemporaryDirectory() as d:
+        for sched, ddp in (("multistep", False), ("onecycle", True)):
+            path = os.path.join(d, f"{sched}.pth")
+            checkpoints.save_like_mmengine(path, model, meta, "model = dict()", experiment_name="x",
+                                           schedule=sched, amp=sched == "onecycle", ddp_prefix=ddp, it=100)
+            z = zipfile.ZipFile(path)
+            pkl = z.read([n for n in z.namelist() if n.endswith("data.pkl")][0])
+            globs = set()
+            ops = list(pickletools.genops(pkl))
+            for i, (op, arg, _) in enumerate(ops):
+                if op.name == "GLOBAL":
+                    globs.add(arg)
+                elif op.name == "STACK_GLOBAL":
+                    globs.add(f"{ops[i - 2][1]} {ops[i - 1][1]}")
+            check("mmengine.logging.history_buffer HistoryBuffer" in globs, f"HistoryBuffer referenced: {globs}")
+            check("numpy.core.multiarray scalar" in globs, "numpy scalar in meta")
+            if sched == "multistep":
+                check("collections Counter" in globs, "MultiStepLR milestones Counter")
+            else:
+                check("mmengine.optim.scheduler.param_scheduler OneCycleParamScheduler" in globs,
+                      f"OneCycle anneal_func reference: {globs}")
+            ck = torch.load(path)
+            keys = list(ck["state_dict"])
+            check(keys[0] == ("module.0.weight" if ddp else "0.weight"), f"ddp prefix {ddp}: {keys[0]}")
+            check(type(ck["meta"]["seed"]).__name__ == "int64" and
+                  isinstance(ck["meta"]["dataset_meta"]["seg_label_mapping"], np.ndarray), "numpy in meta")
+            check(("loss_scaler" in ck["optimizer"]) == (sched == "onecycle"), "AMP loss_scaler")
 
 
 def main():
