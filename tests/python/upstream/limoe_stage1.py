@@ -70,9 +70,14 @@ def rename_backbone(state_dict) -> "OrderedDict":
     return out
 
 
-def stage1_state_dict(state_dict, head_3d=None) -> "OrderedDict":
-    """backbone_3d.* (+ head_3d.conv_seg.* if given as (weight [64, 96], bias [64]))."""
-    out = rename_backbone(state_dict)
+def stage1_state_dict(state_dict, head_3d=None, head_2d=None) -> "OrderedDict":
+    """[head_2d.head.0.* if given as (weight [64, 768, 1, 1], bias [64])] + backbone_3d.* +
+    [head_3d.conv_seg.* if given as (weight [64, 96], bias [64])], in the SLidR child order
+    (backbone_2d.*, the frozen DINOv2, would come first in a real file; it is never written here)."""
+    out = OrderedDict()
+    if head_2d is not None:
+        out["head_2d.head.0.weight"], out["head_2d.head.0.bias"] = head_2d
+    out.update(rename_backbone(state_dict))
     if head_3d is not None:
         out["head_3d.conv_seg.weight"], out["head_3d.conv_seg.bias"] = head_3d
     return out

@@ -10,8 +10,8 @@ compares with DIR/logits.bin. Everything is seeded; the weights are random but c
 Outputs: upstream.pth; points.bin (float32 [N, 4] x, y, z, intensity: the exact network input);
 logits.bin (float32 [N, C], row-major, no header); backbone_feats.bin (float32 [N, 96], voxel nets
 only: per-point backbone output, for checking a backbone-only import such as LiMoE stage 1);
-limoe_stage1.pth (voxel nets only: the same backbone tensors under LiMoE stage-1 names plus a
-random head_3d 96 -> 64); meta.json (shapes, classes, the ordered key list with shapes, timing,
+limoe_stage1.pth (voxel nets only, mmengine-shaped too: random head_2d 768 -> 64, the same
+backbone tensors under LiMoE stage-1 names, random head_3d 96 -> 64); meta.json (shapes, classes, the ordered key list with shapes, timing,
 preprocessing diagnostics).
 """
 import argparse
@@ -178,9 +178,14 @@ def main(argv=None):
         out_meta["backbone_feats_shape"] = list(backbone_feats.shape)
         g = torch.Generator().manual_seed(a.seed + 3)
         head = (torch.randn(64, 96, generator=g) * 0.1, torch.randn(64, generator=g) * 0.01)
-        st1 = limoe_stage1.stage1_state_dict(model.state_dict(), head)
-        torch.save({"meta": {"epoch": 100, "iter": 0, "seed": np.int64(a.seed)}, "state_dict": st1},
-                   os.path.join(a.out, "limoe_stage1.pth"))
+        head2d = (torch.randn(64, 768, 1, 1, generator=g) * 0.05, torch.randn(64, generator=g) * 0.01)
+        st1 = limoe_stage1.stage1_state_dict(model.state_dict(), head, head2d)
+        checkpoints.save_like_mmengine(
+            os.path.join(a.out, "limoe_stage1.pth"), model, checkpoints.dataset_meta("nuscenes"),
+            "model = dict(type='SLidR', backbone_3d=dict(type='%s'), head_3d=dict(type='LinearHead', "
+            "channels=96, num_classes=64))" % ("MinkUNetBackbone" if "minkunet" in a.net else "SPVCNNBackbone"),
+            experiment_name=f"slidr_{a.net}_seed{a.seed}", seed=a.seed, epoch=100, it=100 * 7033,
+            schedule="onecycle", mmengine_version="0.8.4", mmdet3d_version="1.2.0", extra_state=st1)
         out_meta["limoe_stage1_checkpoint"] = "limoe_stage1.pth"
         out_meta["limoe_stage1_state_dict"] = key_list(st1)
     with open(os.path.join(a.out, "meta.json"), "w") as f:

@@ -164,6 +164,19 @@ def test_trilinear():
                 wz = 0.75 if dz else 0.25
                 ref += wx * wy * wz * feats[lut[(1 + dx, 2 + dy, 3 + dz)]]
     close(out[1], ref, "trilinear weights", 1e-6)
+    # tensor stride 4 with missing corners: weights renormalised over the present ones
+    corners = [(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1) if (dx + dy + dz) % 3 != 1]
+    cc = torch.tensor([[4 + 4 * dx, 4 + 4 * dy, 4 + 4 * dz, 0] for dx, dy, dz in corners]).int()
+    ff = torch.randn(len(corners), 3, dtype=torch.float64)
+    v4 = sp.SparseTensor(ff, cc, 4)
+    p = torch.tensor([[5.0, 6.0, 7.0, 0.0]], dtype=torch.float64)
+    idx, w = sp.trilinear_neighbors(p, v4)
+    lo, hi = (1.0, 2.0, 3.0), (3.0, 2.0, 1.0)
+    raw = [(lo[0] if dx else hi[0]) * (lo[1] if dy else hi[1]) * (lo[2] if dz else hi[2]) / 64.0
+           for dx, dy, dz in corners]
+    ref = sum(r * ff[i] for i, r in enumerate(raw)) / (sum(raw) + 1e-8)
+    close(sp.devoxelize(ff, idx, w)[0], ref, "trilinear at stride 4 with missing corners", 1e-9)
+    check(int((idx[0] < 0).sum()) == 8 - len(corners), "missing corners reported as -1")
 
 
 # ------------------------------------------------------------------ mmdet3d voxelization

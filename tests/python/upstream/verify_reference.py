@@ -48,7 +48,8 @@ def verify(d: str) -> list:
     if "limoe_stage1_checkpoint" in meta:
         st1 = torch.load(os.path.join(d, meta["limoe_stage1_checkpoint"]))["state_dict"]
         ren = limoe_stage1.rename_backbone(sd)
-        if any(not torch.equal(st1[k], v) for k, v in ren.items()):
+        if list(st1)[0] != "head_2d.head.0.weight" or list(st1)[-1] != "head_3d.conv_seg.bias" or \
+                any(not torch.equal(st1[k], v) for k, v in ren.items()):
             errs.append("LiMoE stage-1 tensors differ from the mmdet3d backbone")
     print(f"{d}: {'OK' if not errs else 'FAIL'} ({len(sd)} keys, forward {dt:.1f} s)")
     for e in errs:
