@@ -59,7 +59,8 @@ def generate() -> str:
     out += _section("LiMoE / SuperFlow stage-1 MinkUNet-34 (backbone_3d.* + head_3d.*)",
                     limoe_stage1.stage1_state_dict(mk, head),
                     "The real file also holds backbone_2d.encoder.* (frozen DINOv2 ViT-B/14) and "
-                    "head_2d.head.0.{weight [64, 768, 1, 1], bias [64]} BEFORE these keys.")
+                    "head_2d.head.0.{weight [64, 768, 1, 1], bias [64]} BEFORE these keys; the "
+                    "limoe_stage1.pth written by make_reference has head_2d but no backbone_2d.")
     sp1 = limoe_stage1.stage1_state_dict(sk, head)
     extra = {k: v for k, v in sp1.items() if "point_transforms" in k}
     out += _section("LiMoE stage-1 SPVCNN: the MinkUNet-34 list above plus (before head_3d.*)", extra)

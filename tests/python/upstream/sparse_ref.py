@@ -6,7 +6,7 @@ torchsparse cannot be installed here. This file re-implements those rules, with 
 coordinate keys + torch.searchsorted instead of torchsparse's hash table. It is a reference, not
 a fast kernel: one index_add_ per kernel offset.
 
-Rules, each read in mit-han-lab/torchsparse at tag v1.4.0:
+Rules, each read in mit-han-lab/torchsparse at tag v1.4.0 (commit 74099d1):
 * Coordinates are int [N, 4] = (x, y, z, batch), batch LAST, in units of the finest voxel: a tensor
   at tensor stride s only holds multiples of s (torchsparse/tensor.py, functional/downsample.py).
 * Kernel parameter `kernel`: [K^3, Cin, Cout] for K > 1, [Cin, Cout] for K = 1; out = in @ W[k]
