@@ -73,8 +73,3 @@ def calibrate_bn_(model: nn.Module, forward, points: torch.Tensor, seed: int) ->
     with _calibrating(model, seed):
         forward(model, points)
 
-
-def head_scale_(linear: nn.Module, target_std: float = 3.0) -> None:
-    """Keep the classifier's logits O(1..10) (set after calibration by the caller if wanted)."""
-    with torch.no_grad():
-        linear.weight.mul_(target_std / max(1e-6, float(linear.weight.std()) * linear.weight.shape[1] ** 0.5))
