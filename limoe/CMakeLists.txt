@@ -82,6 +82,15 @@ list(APPEND LIMOE_CORE_SOURCES
   viz/bev.cc
 )
 
+# --- pth interop: torch.save checkpoints read and written without Python (io/pth/README.md) ---
+list(APPEND LIMOE_CORE_SOURCES
+  io/pth/pickle_value.cc
+  io/pth/pickler.cc
+  io/pth/pth_file.cc
+  io/pth/pth_fuzz.cc
+  io/pth/unpickler.cc
+)
+
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})
 target_include_directories(limoe_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

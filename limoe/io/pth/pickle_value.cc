@@ -1,0 +1,306 @@
+// PickleValue: constructors, checked accessors, dict semantics and descriptions.
+#include "limoe/io/pth/pickle_value.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <stdexcept>
+
+namespace limoe::io::pth {
+
+const char* kind_name(PickleKind kind) {
+  switch (kind) {
+    case PickleKind::kNone: return "None";
+    case PickleKind::kBool: return "bool";
+    case PickleKind::kInt: return "int";
+    case PickleKind::kBigInt: return "int (>64 bit)";
+    case PickleKind::kFloat: return "float";
+    case PickleKind::kString: return "str";
+    case PickleKind::kBytes: return "bytes";
+    case PickleKind::kList: return "list";
+    case PickleKind::kTuple: return "tuple";
+    case PickleKind::kSet: return "set";
+    case PickleKind::kDict: return "dict";
+    case PickleKind::kTensor: return "tensor";
+    case PickleKind::kGlobal: return "global";
+    case PickleKind::kObject: return "object";
+  }
+  return "?";
+}
+
+namespace {
+
+std::shared_ptr<PickleNode> make(PickleKind k) {
+  auto n = std::make_shared<PickleNode>();
+  n->kind = k;
+  return n;
+}
+
+[[noreturn]] void wrong_kind(const char* want, const PickleValue& v) {
+  throw std::runtime_error(std::string("expected ") + want + ", got " + v.describe());
+}
+
+const PickleValue& none_value() {
+  static const PickleValue v;
+  return v;
+}
+
+}  // namespace
+
+void PickleNode::clear_children() {
+  items.clear();
+  entries.clear();
+  key_index.clear();
+  attributes.reset();
+  if (object) {
+    object->args = PickleValue();
+    object->kwargs = PickleValue();
+    object->state = PickleValue();
+    object->list_items.clear();
+    object->dict_items.clear();
+  }
+}
+
+PickleValue::PickleValue() : node_(make(PickleKind::kNone)) {}
+PickleValue::PickleValue(std::shared_ptr<PickleNode> n) : node_(std::move(n)) {}
+
+PickleValue PickleValue::none() { return PickleValue(); }
+PickleValue PickleValue::boolean(bool v) {
+  auto n = make(PickleKind::kBool);
+  n->flag = v;
+  n->i = v ? 1 : 0;
+  return PickleValue(n);
+}
+PickleValue PickleValue::integer(int64_t v) {
+  auto n = make(PickleKind::kInt);
+  n->i = v;
+  return PickleValue(n);
+}
+PickleValue PickleValue::big_integer(std::string little_endian_bytes) {
+  auto n = make(PickleKind::kBigInt);
+  n->s = std::move(little_endian_bytes);
+  return PickleValue(n);
+}
+PickleValue PickleValue::real(double v) {
+  auto n = make(PickleKind::kFloat);
+  n->f = v;
+  return PickleValue(n);
+}
+PickleValue PickleValue::string(std::string v) {
+  auto n = make(PickleKind::kString);
+  n->s = std::move(v);
+  return PickleValue(n);
+}
+PickleValue PickleValue::bytes(std::string v) {
+  auto n = make(PickleKind::kBytes);
+  n->s = std::move(v);
+  return PickleValue(n);
+}
+PickleValue PickleValue::list(std::vector<PickleValue> items) {
+  auto n = make(PickleKind::kList);
+  n->items = std::move(items);
+  return PickleValue(n);
+}
+PickleValue PickleValue::tuple(std::vector<PickleValue> items) {
+  auto n = make(PickleKind::kTuple);
+  n->items = std::move(items);
+  return PickleValue(n);
+}
+PickleValue PickleValue::set(std::vector<PickleValue> items, bool frozen) {
+  auto n = make(PickleKind::kSet);
+  n->items = std::move(items);
+  n->flag = frozen;
+  return PickleValue(n);
+}
+PickleValue PickleValue::dict(bool ordered) {
+  auto n = make(PickleKind::kDict);
+  n->flag = ordered;
+  return PickleValue(n);
+}
+PickleValue PickleValue::tensor(at::Tensor t) {
+  auto n = make(PickleKind::kTensor);
+  n->tensor = std::move(t);
+  return PickleValue(n);
+}
+PickleValue PickleValue::global(std::string module, std::string name) {
+  auto n = make(PickleKind::kGlobal);
+  n->object = std::make_unique<PickleObject>();
+  n->object->module = std::move(module);
+  n->object->name = std::move(name);
+  return PickleValue(n);
+}
+PickleValue PickleValue::object(std::string module, std::string name, ObjectCtor ctor, PickleValue args) {
+  auto n = make(PickleKind::kObject);
+  n->object = std::make_unique<PickleObject>();
+  n->object->module = std::move(module);
+  n->object->name = std::move(name);
+  n->object->ctor = ctor;
+  n->object->args = std::move(args);
+  return PickleValue(n);
+}
+
+PickleKind PickleValue::kind() const { return node_->kind; }
+
+bool PickleValue::is_sequence() const {
+  const auto k = kind();
+  return k == PickleKind::kList || k == PickleKind::kTuple || k == PickleKind::kSet;
+}
+
+bool PickleValue::as_bool() const {
+  if (kind() != PickleKind::kBool) wrong_kind("bool", *this);
+  return node_->flag;
+}
+int64_t PickleValue::as_int() const {
+  if (kind() != PickleKind::kInt && kind() != PickleKind::kBool) wrong_kind("int", *this);
+  return node_->i;
+}
+double PickleValue::as_double() const {
+  if (kind() == PickleKind::kFloat) return node_->f;
+  if (kind() == PickleKind::kInt || kind() == PickleKind::kBool) return static_cast<double>(node_->i);
+  wrong_kind("float", *this);
+}
+const std::string& PickleValue::as_string() const {
+  if (kind() != PickleKind::kString) wrong_kind("str", *this);
+  return node_->s;
+}
+const std::string& PickleValue::as_bytes() const {
+  if (kind() != PickleKind::kBytes && kind() != PickleKind::kBigInt) wrong_kind("bytes", *this);
+  return node_->s;
+}
+const at::Tensor& PickleValue::as_tensor() const {
+  if (kind() != PickleKind::kTensor) wrong_kind("tensor", *this);
+  return node_->tensor;
+}
+const std::vector<PickleValue>& PickleValue::items() const {
+  if (!is_sequence()) wrong_kind("list, tuple or set", *this);
+  return node_->items;
+}
+const std::vector<std::pair<PickleValue, PickleValue>>& PickleValue::entries() const {
+  if (kind() != PickleKind::kDict) wrong_kind("dict", *this);
+  return node_->entries;
+}
+const PickleObject& PickleValue::as_object() const {
+  if (kind() != PickleKind::kObject) wrong_kind("object", *this);
+  return *node_->object;
+}
+PickleObject& PickleValue::mutable_object() {
+  if (kind() != PickleKind::kObject) wrong_kind("object", *this);
+  return *node_->object;
+}
+const std::string& PickleValue::module() const {
+  static const std::string empty;
+  return node_->object ? node_->object->module : empty;
+}
+const std::string& PickleValue::name() const {
+  static const std::string empty;
+  return node_->object ? node_->object->name : empty;
+}
+std::string PickleValue::qualified_name() const {
+  if (!node_->object) return "";
+  return module() + "." + name();
+}
+bool PickleValue::ordered() const { return kind() == PickleKind::kDict && node_->flag; }
+bool PickleValue::frozen() const { return kind() == PickleKind::kSet && node_->flag; }
+const PickleValue& PickleValue::dict_attributes() const {
+  return node_->attributes ? *node_->attributes : none_value();
+}
+
+const PickleValue* PickleValue::find(const std::string& key) const {
+  if (kind() != PickleKind::kDict) return nullptr;
+  auto it = node_->key_index.find("s" + key);
+  return it == node_->key_index.end() ? nullptr : &node_->entries[it->second].second;
+}
+
+void PickleValue::append(PickleValue v) {
+  switch (kind()) {
+    case PickleKind::kList:
+    case PickleKind::kSet: node_->items.push_back(std::move(v)); return;
+    case PickleKind::kObject: node_->object->list_items.push_back(std::move(v)); return;
+    default: throw std::runtime_error("cannot append to " + describe());
+  }
+}
+
+void PickleValue::set_item(PickleValue key, PickleValue v) {
+  if (kind() == PickleKind::kObject) {
+    node_->object->dict_items.emplace_back(std::move(key), std::move(v));
+    return;
+  }
+  if (kind() != PickleKind::kDict) throw std::runtime_error("cannot set an item of " + describe());
+  // Python semantics: an equal key keeps its place and takes the new value.
+  std::string h = hash_key(key);
+  if (!h.empty()) {
+    auto [it, inserted] = node_->key_index.emplace(std::move(h), node_->entries.size());
+    if (!inserted) {
+      node_->entries[it->second].second = std::move(v);
+      return;
+    }
+  }
+  node_->entries.emplace_back(std::move(key), std::move(v));
+}
+
+void PickleValue::set_dict_attributes(PickleValue state) {
+  if (kind() != PickleKind::kDict) throw std::runtime_error("cannot set attributes of " + describe());
+  node_->attributes = std::make_unique<PickleValue>(std::move(state));
+}
+
+std::string hash_key(const PickleValue& v, int depth) {
+  if (depth > 32) return "";
+  const PickleNode* n = v.node();
+  switch (n->kind) {
+    case PickleKind::kNone: return "N";
+    case PickleKind::kBool:
+    case PickleKind::kInt: return "i" + std::to_string(n->i);
+    case PickleKind::kFloat: {
+      if (std::isfinite(n->f) && n->f == std::floor(n->f) && std::fabs(n->f) < 9e18)
+        return "i" + std::to_string(static_cast<int64_t>(n->f));
+      char buf[40];
+      std::snprintf(buf, sizeof buf, "f%.17g", n->f);
+      return buf;
+    }
+    case PickleKind::kBigInt: return "I" + n->s;
+    case PickleKind::kString: return "s" + n->s;
+    case PickleKind::kBytes: return "b" + n->s;
+    case PickleKind::kTuple: {
+      std::string out = "(";
+      for (const auto& e : n->items) {
+        std::string h = hash_key(e, depth + 1);
+        if (h.empty()) return "";
+        out += std::to_string(h.size()) + ":" + h;
+      }
+      return out + ")";
+    }
+    case PickleKind::kGlobal: return "g" + v.qualified_name();
+    default: return "";
+  }
+}
+
+std::string PickleValue::describe() const {
+  std::ostringstream os;
+  switch (kind()) {
+    case PickleKind::kNone: return "None";
+    case PickleKind::kBool: return node_->flag ? "True" : "False";
+    case PickleKind::kInt: return "int " + std::to_string(node_->i);
+    case PickleKind::kBigInt: return "int (" + std::to_string(node_->s.size()) + " bytes)";
+    case PickleKind::kFloat: os << "float " << node_->f; return os.str();
+    case PickleKind::kString:
+      return "str '" + (node_->s.size() > 40 ? node_->s.substr(0, 40) + "..." : node_->s) + "'";
+    case PickleKind::kBytes: return "bytes(" + std::to_string(node_->s.size()) + ")";
+    case PickleKind::kList: return "list(" + std::to_string(node_->items.size()) + ")";
+    case PickleKind::kTuple: return "tuple(" + std::to_string(node_->items.size()) + ")";
+    case PickleKind::kSet:
+      return std::string(node_->flag ? "frozenset(" : "set(") + std::to_string(node_->items.size()) + ")";
+    case PickleKind::kDict:
+      return std::string(node_->flag ? "OrderedDict(" : "dict(") + std::to_string(node_->entries.size()) + ")";
+    case PickleKind::kTensor: {
+      os << "tensor " << node_->tensor.scalar_type() << " [";
+      for (int64_t d = 0; d < node_->tensor.dim(); ++d) os << (d ? ", " : "") << node_->tensor.size(d);
+      os << "]";
+      return os.str();
+    }
+    case PickleKind::kGlobal: return "global " + qualified_name();
+    case PickleKind::kObject: return "object " + qualified_name();
+  }
+  return "?";
+}
+
+}  // namespace limoe::io::pth
