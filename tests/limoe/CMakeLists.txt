@@ -43,5 +43,13 @@ list(APPEND LIMOE_TEST_SOURCES
   io/test_prediction_files.cc
   viz/test_viz.cc
 )
+# --- pth interop ---
+list(APPEND LIMOE_TEST_SOURCES
+  io/test_pth.cc
+)
 limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
 target_link_libraries(limoe_tests PRIVATE limoe_core)
+# pth interop: the helper tests/python/test_pth_io.py runs (dump / copy / write / torture).
+add_executable(pth_dump io/pth_dump.cc)
+target_link_libraries(pth_dump PRIVATE limoe_core)
+limoe_warnings(pth_dump)

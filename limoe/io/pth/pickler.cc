@@ -207,15 +207,16 @@ class Pickler {
       case PickleKind::kGlobal: global(v.module(), v.name()); return;
       default: break;
     }
+    // Python's memo could write a list that holds itself; the reader refuses such files, so the
+    // writer does too.
+    if (open_.count(n)) throw PthError("the value contains itself; recursive structures cannot be written");
     if (fetch_memo(n)) return;
-    if (!open_.insert(n).second) throw PthError("the value contains itself; recursive structures cannot be written");
+    open_.insert(n);
     switch (n->kind) {
       case PickleKind::kTuple:
         op('(');
         for (const auto& e : n->items) save(e, depth + 1);
         op('t');
-        // A tuple holding itself through a list would be fetched from the memo too late; the
-        // open_ set above turns that into an error instead.
         put_memo(n);
         break;
       case PickleKind::kList:

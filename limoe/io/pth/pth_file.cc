@@ -437,7 +437,10 @@ at::ScalarType numpy_dtype(const PickleValue& d) {
   throw PthError("numpy dtype '" + code + "' has no ATen equivalent");
 }
 
-bool is_numpy_module(const std::string& m) { return m == "numpy.core.multiarray" || m == "numpy._core.multiarray"; }
+bool is_numpy_module(const std::string& m) {
+  return m == "numpy.core.multiarray" || m == "numpy._core.multiarray" || m == "numpy.core.numeric" ||
+         m == "numpy._core.numeric";
+}
 
 at::Tensor tensor_from_bytes(const std::string& raw, at::ScalarType dtype, const std::vector<int64_t>& shape, bool fortran) {
   __int128 count = 1;
@@ -470,6 +473,17 @@ std::optional<at::Tensor> numpy_to_tensor(const PickleValue& v) {
     if (o.args.kind() != PickleKind::kTuple || o.args.items().size() != 2 || o.args.items()[1].kind() != PickleKind::kBytes)
       throw PthError("numpy scalar with arguments " + o.args.describe());
     return tensor_from_bytes(o.args.items()[1].as_bytes(), numpy_dtype(o.args.items()[0]), {}, false);
+  }
+  if (v.name() == "_frombuffer") {
+    // Protocol 5: _frombuffer(buffer, dtype, shape, order) with the buffer pickled in band.
+    const auto& a = o.args;
+    if (a.kind() != PickleKind::kTuple || a.items().size() != 4 || a.items()[0].kind() != PickleKind::kBytes ||
+        !a.items()[2].is_sequence())
+      throw PthError("numpy _frombuffer with arguments " + a.describe());
+    std::vector<int64_t> shape;
+    for (const auto& d : a.items()[2].items()) shape.push_back(d.as_int());
+    const bool fortran = a.items()[3].is_string() && a.items()[3].as_string() == "F";
+    return tensor_from_bytes(a.items()[0].as_bytes(), numpy_dtype(a.items()[1]), shape, fortran);
   }
   if (v.name() == "_reconstruct") {
     // BUILD state: (version, shape, dtype, is_fortran, raw bytes).

@@ -59,8 +59,9 @@ const PickleValue* find_path(const PickleValue& root, const std::string& dotted)
 // meta.dataset_meta.classes (list or tuple of str); empty when absent. Throws PthError when it
 // is there but holds something else.
 std::vector<std::string> dataset_classes(const PickleValue& root);
-// A numpy ndarray (numpy.core.multiarray._reconstruct + BUILD) or numpy scalar
-// (numpy.core.multiarray.scalar) as a CPU tensor copy; nullopt when `v` is not one. Throws
+// A numpy ndarray (numpy.core.multiarray._reconstruct + BUILD, or protocol 5's
+// numpy.core.numeric._frombuffer) or numpy scalar (numpy.core.multiarray.scalar) as a CPU tensor
+// copy; nullopt when `v` is not one. Throws
 // PthError for a numpy value whose dtype ATen lacks (uint16/32/64, strings, objects) or whose
 // bytes do not match its shape.
 std::optional<at::Tensor> numpy_to_tensor(const PickleValue& v);
