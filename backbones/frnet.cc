@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "limoe/config/config.h"
+#include "ops/frnet_range.h"
 #include "ops/range_project.h"
 #include "ops/scatter_reduce.h"
 
@@ -62,6 +63,11 @@ RangeViewOptions RangeViewOptions::from_json(const nlohmann::json& j, const std:
   o.width = c.get<int64_t>("width", o.width);
   o.fov_up = c.get<double>("fov_up", o.fov_up);
   o.fov_down = c.get<double>("fov_down", o.fov_down);
+  o.projection = c.get<std::string>("projection", o.projection);
+  o.interpolate_width = c.get<int64_t>("interpolate_width", o.interpolate_width);
+  if (o.projection != "limoe" && o.projection != "upstream")
+    c.fail("projection", "expected \"limoe\" or \"upstream\", got \"" + o.projection + "\"");
+  if (o.interpolate_width < 0 || o.interpolate_width > (1 << 20)) c.fail("interpolate_width", "must be in [0, 2^20]");
   if (o.height < 1) c.fail("height", "must be >= 1");
   if (o.width < 1) c.fail("width", "must be >= 1");
   if (!(o.fov_up > o.fov_down)) c.fail("fov_up", "must be greater than fov_down");
@@ -198,9 +204,21 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
   const int64_t H = rv.height, W = rv.width;
   TORCH_CHECK(input.points.size(1) >= options.in_channels(), "FRNet: points have ",
               input.points.size(1), " columns, in_channels is ", options.in_channels());
-  at::Tensor xyz = input.points.slice(1, 0, 3).contiguous();
-  auto [rows, cols, depth] = ops::range_project(xyz, H, W, rv.fov_up, rv.fov_down);
-  const at::Tensor& b = input.batch_index;
+  // FRNet's RangeInterpolation adds points in the holes of a finer image; they take part in the
+  // forward and are cut off the outputs at the end.
+  const int64_t num_input = input.points.size(0);
+  at::Tensor cloud = input.points, b = input.batch_index;
+  if (rv.interpolate_width > 0)
+    std::tie(cloud, b) = ops::range_interpolate(input.points.slice(1, 0, options.in_channels()).contiguous(),
+                                                 input.batch_index, H, rv.interpolate_width, rv.fov_up, rv.fov_down);
+  at::Tensor xyz = cloud.slice(1, 0, 3).contiguous();
+  at::Tensor rows, cols, depth;
+  if (rv.projection == "upstream") {
+    std::tie(rows, cols) = ops::frnet_project(xyz, H, W, rv.fov_up, rv.fov_down);
+    depth = at::norm(xyz, 2, {1});
+  } else {
+    std::tie(rows, cols, depth) = ops::range_project(xyz, H, W, rv.fov_up, rv.fov_down);
+  }
 
   // Frustum feature encoder.
   PixelIndex full = pixel_index(b, rows, cols, 1, H, W);
@@ -209,7 +227,7 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
   at::Tensor inverse = std::get<1>(uniq);
   const int64_t num_frustums = frustum_ids.size(0);
   at::Tensor centre = ops::scatter_reduce(xyz, inverse, num_frustums, "mean");
-  at::Tensor f = at::cat({input.points.slice(1, 0, options.in_channels()), depth.unsqueeze(1),
+  at::Tensor f = at::cat({cloud.slice(1, 0, options.in_channels()), depth.unsqueeze(1),
                           xyz - centre.index_select(0, inverse)},
                          1);
   f = pre_norm(f);
@@ -285,6 +303,12 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
       out.range_logits.push_back(frustum_heads->ptr<torch::nn::Conv2dImpl>(i)->forward(src));
       if (st) st->multiply_adds += out.range_logits.back().numel() * src.size(1);
     }
+  }
+  if (cloud.size(0) != num_input) {  // drop the interpolated points
+    out.point_feats = out.point_feats.slice(0, 0, num_input);
+    out.range_rows = out.range_rows.slice(0, 0, num_input);
+    out.range_cols = out.range_cols.slice(0, 0, num_input);
+    if (out.logits.defined()) out.logits = out.logits.slice(0, 0, num_input);
   }
   return out;
 }

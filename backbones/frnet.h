@@ -25,6 +25,12 @@ struct RangeViewOptions {
   int64_t width = 480;
   double fov_up = 10.0;     // degrees
   double fov_down = -30.0;  // degrees
+  // "limoe": ops::range_project (double precision); "upstream": ops::frnet_project, FRNet's own
+  // float32 projection, for weights imported from FRNet (docs/interop.md).
+  std::string projection = "limoe";
+  // > 0: FRNet's RangeInterpolation before the net (ops::range_interpolate on a height x
+  // interpolate_width image, e.g. 2048 for SemanticKITTI); outputs keep the input points only.
+  int64_t interpolate_width = 0;
   static RangeViewOptions from_json(const nlohmann::json& j, const std::string& json_path);
 };
 

@@ -20,6 +20,7 @@ VoxelViewOptions VoxelViewOptions::from_json(const nlohmann::json& j, const std:
   if (size.size() != 3) c.fail("size", "expected 3 numbers, got " + std::to_string(size.size()));
   o.size = {size[0], size[1], size[2]};
   o.feature = c.get<std::string>("feature", o.feature);
+  o.quantize = c.get<std::string>("quantize", o.quantize);
   c.finish();
   o.validate(json_path);
   return o;
@@ -32,6 +33,9 @@ void VoxelViewOptions::validate(const std::string& json_path) const {
   if (feature != "mean" && feature != "first")
     throw std::runtime_error("backbone config: " + json_path + ".feature: expected \"mean\" or " +
                              "\"first\", got \"" + feature + "\"");
+  if (quantize != "floor" && quantize != "round")
+    throw std::runtime_error("backbone config: " + json_path + ".quantize: expected \"floor\" or " +
+                             "\"round\", got \"" + quantize + "\"");
   for (double s : size)
     if (!(s > 0) || !std::isfinite(s))
       throw std::runtime_error("backbone config: " + json_path + ".size: every size must be > 0");
@@ -56,7 +60,15 @@ VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_i
     metric = at::stack({rho, phi, z}, 1);
   }
   metric = metric.contiguous();
-  auto [raw_coords, inverse] = ops::voxelize(metric, batch_index, options.size);
+  std::array<double, 3> divide_by = options.size;
+  at::Tensor size = at::tensor({options.size[0], options.size[1], options.size[2]}).to(at::kFloat);
+  if (options.quantize == "round") {
+    // round(p / float32(s)) in float32, ties to even (torch.round); the integral result then goes
+    // through the voxelizer with unit size, where floor(q / 1) = q exactly.
+    metric = at::round(metric / size).contiguous();
+    divide_by = {1.0, 1.0, 1.0};
+  }
+  auto [raw_coords, inverse] = ops::voxelize(metric, batch_index, divide_by);
   // Per-scan minimum, so coordinates are >= 0 (the sparse ops pack non-negative keys) while the
   // grid stays aligned to the metric origin.
   at::Tensor c64 = raw_coords.to(at::kLong);
@@ -74,8 +86,8 @@ VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_i
   VoxelView v;
   v.coords = at::cat({vb.unsqueeze(1), c64.slice(1, 1, 4) - shift}, 1).to(at::kInt).contiguous();
   v.inverse = inverse;
-  at::Tensor size = at::tensor({options.size[0], options.size[1], options.size[2]}).to(at::kFloat);
-  v.positions = (metric / size - mins.index_select(0, batch_index).to(at::kFloat)).contiguous();
+  const at::Tensor unit = options.quantize == "round" ? at::ones({3}, at::kFloat) : size;
+  v.positions = (metric / unit - mins.index_select(0, batch_index).to(at::kFloat)).contiguous();
   const int64_t m = raw_coords.size(0);
   at::Tensor feats = points.slice(1, 0, in_channels).contiguous();
   if (options.feature == "mean") {

@@ -1,5 +1,5 @@
-// The sparse-voxel view of a batch (docs/architecture.md section 4): cubic or cylindrical voxels, per-scan
-// minimum removed, mean (or first-point) voxel features. Not for: the nets that consume it.
+// The sparse-voxel view of a batch (docs/architecture.md section 4): cubic or cylindrical voxels (floored,
+// or rounded as mmdetection3d does), per-scan minimum removed, mean (or first-point) features. Not for: the nets that consume it.
 #pragma once
 
 #include <ATen/core/Tensor.h>
@@ -14,8 +14,11 @@ struct VoxelViewOptions {
   std::string type = "cylindrical";            // "cubic": floor(xyz / size); "cylindrical": (rho, phi deg, z)
   std::array<double, 3> size{0.1, 1.0, 0.1};   // metres, or (m, degrees, m) for cylindrical
   std::string feature = "mean";                // "mean" of the voxel's points, or the "first" point
+  // "floor": floor(metric / size) (ours); "round": round(metric / float32(size)) computed in
+  // float32 with ties to even, mmdetection3d's `voxel_type='minkunet'` rule (docs/interop.md).
+  std::string quantize = "floor";
 
-  // Strict reader of {"type", "size", "feature"}; errors name `json_path`.
+  // Strict reader of {"type", "size", "feature", "quantize"}; errors name `json_path`.
   static VoxelViewOptions from_json(const nlohmann::json& j, const std::string& json_path);
   void validate(const std::string& json_path) const;
 };

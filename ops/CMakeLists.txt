@@ -7,6 +7,7 @@ add_library(limoe_ops SHARED
   library.cc
   voxelize.cc
   range_project.cc
+  frnet_range.cc
   scatter_reduce.cc
   segment_mean.cc
   devoxelize.cc
@@ -22,6 +23,7 @@ add_library(limoe_ops SHARED
   cpu/tile_gemm_avx2.cc
   cpu/voxelize_kernel.cc
   cpu/range_project_kernel.cc
+  cpu/frnet_range_kernel.cc
   cpu/scatter_reduce_kernel.cc
   cpu/segment_mean_kernel.cc
   cpu/devoxelize_kernel.cc

@@ -4,6 +4,7 @@
 
 #include "ops/devoxelize.h"
 #include "ops/kernel_map.h"
+#include "ops/frnet_range.h"
 #include "ops/range_project.h"
 #include "ops/scatter_reduce.h"
 #include "ops/segment_mean.h"

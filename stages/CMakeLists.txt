@@ -69,6 +69,16 @@ list(APPEND LIMOE_STAGES_SOURCES
   export/export_checkpoint.cc
 )
 
+# --- convert: upstream checkpoints in and out ---
+list(APPEND LIMOE_STAGES_SOURCES
+  convert/key_rules.cc
+  convert/formats.cc
+  convert/convert.cc
+)
+
+# --- the stage registry (what the CLI and the demo run) ---
+list(APPEND LIMOE_STAGES_SOURCES registry.cc)
+
 add_library(limoe_stages STATIC ${LIMOE_STAGES_SOURCES})
 target_include_directories(limoe_stages PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

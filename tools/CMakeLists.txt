@@ -9,9 +9,9 @@ add_executable(limoe_train
   command_export.cc
   command_info.cc
   command_models.cc
-  command_pretrain.cc
-  command_probe.cc
-  command_mixture.cc
+  command_stages.cc
+  command_analyze.cc
+  command_convert.cc
 )
 # --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,
 # so its TORCH_LIBRARY registration runs (see docs/toolchain.md pitfall 4).

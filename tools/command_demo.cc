@@ -23,12 +23,8 @@
 
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
-#include "stages/cml/cml_task.h"
 #include "stages/export/export_model.h"
-#include "stages/pretrain/pretrain_task.h"
-#include "stages/pretrain_2d/pretrain_2d_task.h"
-#include "stages/probe/segmentation_task.h"
-#include "stages/sms/sms_task.h"
+#include "stages/registry.h"
 #include "tools/commands.h"
 #include "tools/data_commands.h"
 
@@ -141,59 +137,14 @@ class Pipeline {
   const std::map<std::string, double>& seconds() const { return seconds_; }
 
  private:
+  // The same stage functions the subcommands run (stages/registry.h), hooks included.
   static json body(Kind kind, const json& cfg, const std::string& source, const stages::RunOptions& opts) {
-    config::ConfigObject root(cfg, "", source);
-    const stages::EngineConfig engine = stages::EngineConfig::read(root);
-    switch (kind) {
-      case Kind::kPretrain2d: {
-        stages::Pretrain2dConfig c = stages::Pretrain2dConfig::read(root);
-        root.finish();
-        stages::Pretrain2dTask task(c);
-        stages::Trainer trainer(task, engine, opts);
-        trainer.train();
-        return json();
-      }
-      case Kind::kPretrain: {
-        stages::PretrainConfig c = stages::PretrainConfig::read(root);
-        root.finish();
-        stages::PretrainTask task(c);
-        stages::Trainer trainer(task, engine, opts);
-        trainer.train();
-        return json();
-      }
-      case Kind::kCml: {
-        stages::CmlConfig c = stages::CmlConfig::read(root);
-        root.finish();
-        stages::CmlTask task(c);
-        stages::Trainer trainer(task, engine, opts);
-        trainer.add_hook(std::make_shared<stages::CmlLoadingHook>(task));
-        trainer.train();
-        return json();
-      }
-      case Kind::kProbe:
-      case Kind::kFinetune: {
-        const auto mode = kind == Kind::kProbe ? stages::SegmentationMode::kLinearProbe : stages::SegmentationMode::kFinetune;
-        stages::SegmentationConfig c = stages::SegmentationConfig::read(root, mode);
-        root.finish();
-        stages::SegmentationTask task(c);
-        stages::Trainer trainer(task, engine, opts);
-        auto eval = std::make_shared<stages::SegmentationEvalHook>(task);
-        trainer.add_hook(eval);
-        trainer.train();
-        return eval->last();
-      }
-      case Kind::kSms: {
-        stages::SmsConfig c = stages::SmsConfig::read(root);
-        root.finish();
-        stages::SmsTask task(c);
-        stages::Trainer trainer(task, engine, opts);
-        auto eval = std::make_shared<stages::SmsEvalHook>(task);
-        trainer.add_hook(eval);
-        trainer.train();
-        return eval->last();
-      }
-    }
-    return json();
+    static const std::map<Kind, const char*> names{{Kind::kPretrain2d, "pretrain-2d"}, {Kind::kPretrain, "pretrain"},
+                                                   {Kind::kCml, "cml"},           {Kind::kProbe, "probe"},
+                                                   {Kind::kFinetune, "finetune"}, {Kind::kSms, "sms"}};
+    const json eval = stages::run_stage(names.at(kind), cfg, source, opts);
+    // pretrain-2d's pixel mIoU is no segmentation result: the table reads only point mIoU.
+    return kind == Kind::kPretrain2d ? json() : eval;
   }
 
   const DemoArgs& args_;

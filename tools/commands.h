@@ -25,8 +25,9 @@ void register_demo_command(CLI::App& app, GlobalOptions& global);    // demo
 void register_corrupt_commands(CLI::App& app, GlobalOptions& global); // corrupt
 void register_eval_commands(CLI::App& app, GlobalOptions& global);    // eval, infer
 void register_export_command(CLI::App& app, GlobalOptions& global);    // export
-void register_pretrain_commands(CLI::App& app, GlobalOptions& global);  // pretrain, pretrain-2d
-void register_probe_commands(CLI::App& app, GlobalOptions& global);     // probe, finetune
-void register_mixture_commands(CLI::App& app, GlobalOptions& global);   // cml, sms, analyze
+// pretrain-2d, pretrain, probe, finetune, cml, sms: one per stage of stages/registry.h
+void register_stage_commands(CLI::App& app, GlobalOptions& global);
+void register_analyze_command(CLI::App& app, GlobalOptions& global);    // analyze
+void register_convert_command(CLI::App& app, GlobalOptions& global);    // convert
 
 }  // namespace limoe::tools

@@ -23,9 +23,9 @@ int main(int argc, char** argv) {
   limoe::tools::register_corrupt_commands(app, global);
   limoe::tools::register_eval_commands(app, global);
   limoe::tools::register_export_command(app, global);
-  limoe::tools::register_pretrain_commands(app, global);
-  limoe::tools::register_probe_commands(app, global);
-  limoe::tools::register_mixture_commands(app, global);
+  limoe::tools::register_stage_commands(app, global);
+  limoe::tools::register_analyze_command(app, global);
+  limoe::tools::register_convert_command(app, global);
 
   try {
     app.parse(argc, argv);

@@ -20,6 +20,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
                                                                  double fov_up_deg,
                                                                  double fov_down_deg);
 
+std::tuple<at::Tensor, at::Tensor> frnet_project_cpu(const at::Tensor& points_xyz, int64_t H, int64_t W,
+                                                     double fov_up_deg, double fov_down_deg);
+std::tuple<at::Tensor, at::Tensor> range_interpolate_cpu(const at::Tensor& points, const at::Tensor& batch, int64_t H,
+                                                         int64_t W, double fov_up_deg, double fov_down_deg);
+
 at::Tensor scatter_reduce_cpu(const at::Tensor& src, const at::Tensor& index, int64_t size,
                               c10::string_view reduce);
 std::tuple<at::Tensor, at::Tensor> scatter_max_cpu(const at::Tensor& src, const at::Tensor& index,

@@ -219,6 +219,7 @@ Checkpoint Trainer::make_checkpoint() {
              {"world_size", dist_->world_size()},
              {"steps_per_epoch", steps_per_epoch_},
              {"param_groups", groups}};
+  if (!opts_.stage.empty()) c.extra["stage"] = opts_.stage;
   return c;
 }
 

@@ -93,6 +93,9 @@ struct EngineConfig {
 // Run facts that are not part of the experiment's config.
 struct RunOptions {
   std::string work_dir;          // checkpoints/, metrics.jsonl, config.json (required)
+  // The subcommand (stages/registry.h) this run belongs to; every checkpoint records it as
+  // extra.stage so that loaders read it instead of guessing from the config.
+  std::string stage;
   // "": fresh run; "auto": resume from <work_dir>/checkpoints/last.ckpt when it exists;
   // otherwise the path of a checkpoint to resume from.
   std::string resume;

@@ -21,6 +21,18 @@ namespace fs = std::filesystem;
 // without either section is told apart by what trained: a probe's optimizer holds the head only
 // (2 tensors), a fine-tune's holds the backbone too.
 std::string detect_stage(const nlohmann::json& cfg, const Checkpoint& ckpt, const std::string& path) {
+  // Checkpoints name their stage (extra.stage); older ones are told apart by their config below.
+  if (ckpt.extra.contains("stage") && ckpt.extra["stage"].is_string()) {
+    const std::string stage = ckpt.extra["stage"].get<std::string>();
+    if (stage == "probe" || stage == "finetune" || stage == "sms") return stage;
+    if (stage == "convert") {
+      if (cfg.contains("model") && cfg["model"].value("head", std::string()) == "backbone") return stage;
+      throw std::runtime_error(path + ": an imported backbone without a classifier (convert of a stage-1 "
+                               "checkpoint) gives features, not classes; use it as init_from");
+    }
+    throw std::runtime_error(path + ": a " + stage + " checkpoint gives features, not classes; evaluate a probe, "
+                             "finetune, sms or converted segmentor checkpoint");
+  }
   const auto model = cfg.find("model");
   if (model == cfg.end() || !model->is_object())
     throw std::runtime_error(path + ": the checkpoint's config has no \"model\" object; not a segmentor checkpoint");
@@ -136,7 +148,7 @@ LoadedSegmentor load_segmentor(const std::string& checkpoint_path) {
   s.stage = detect_stage(s.config, ckpt, path);
 
   const std::string source = path + " (stored config)";
-  const int64_t state_classes = classes_in_state(ckpt.model, s.stage);
+  const int64_t state_classes = s.stage == "convert" ? 0 : classes_in_state(ckpt.model, s.stage);
   // Reads the whole config strictly (as the stage did) so a config that no longer parses is
   // reported here, with its key path, rather than as a shape mismatch later.
   config::ConfigObject root(s.config, "", source);
@@ -171,6 +183,41 @@ LoadedSegmentor load_segmentor(const std::string& checkpoint_path) {
       return out;
     };
     s.logits = [all = s.all_logits](const backbones::BackboneInput& in) { return all(in).back(); };
+  } else if (s.stage == "convert") {
+    // An upstream segmentor imported by `convert`: the backbone's own classifier with upstream's
+    // row count (it may include the ignore class: logits() keeps the label map's classes).
+    root.get<std::string>("description", "");
+    auto model_cfg = root.object("model");
+    const nlohmann::json backbone = model_cfg.raw("backbone");
+    const int64_t rows = model_cfg.get<int64_t>("num_classes", 0);
+    model_cfg.get<std::string>("head", "backbone");
+    model_cfg.finish();
+    auto conv = root.object("convert");
+    const std::string map_name = conv.get<std::string>("label_map", "");
+    for (const char* k : {"format", "dataset", "source", "model_config"}) conv.get<std::string>(k, "");
+    conv.get<int64_t>("head_rows", 0);
+    if (conv.has("upstream_classes")) conv.raw("upstream_classes");
+    conv.finish();
+    root.finish();
+    if (rows <= 0) throw std::runtime_error(path + ": model.num_classes of an imported segmentor must be > 0");
+    s.label_map = map_name.empty() ? nullptr : try_load_map(map_name);
+    s.head_rows = rows;
+    s.num_classes = s.label_map && s.label_map->num_classes() <= rows ? s.label_map->num_classes() : rows;
+    explicit_classes = config_classes = 0;
+    auto model = with_path(path, [&] {
+      return std::make_shared<SegmentationModelImpl>(backbone, rows, SegmentationHead::kBackbone);
+    });
+    load_module_state(*model, ckpt.model, path);
+    model->eval();
+    s.net_names = {model->backbone->type_name()};
+    s.model = model;
+    const int64_t keep = s.num_classes;
+    s.logits = [model, keep, rows](const backbones::BackboneInput& in) {
+      torch::NoGradGuard no_grad;
+      model->eval();
+      at::Tensor l = model->logits(in);
+      return keep < rows ? l.slice(1, 0, keep).contiguous() : l;
+    };
   } else {
     const SegmentationMode mode = s.stage == "probe" ? SegmentationMode::kLinearProbe : SegmentationMode::kFinetune;
     SegmentationConfig cfg = SegmentationConfig::read(root, mode);

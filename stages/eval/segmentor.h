@@ -19,11 +19,14 @@
 namespace limoe::stages {
 
 struct LoadedSegmentor {
-  std::string stage;                         // "probe" | "finetune" | "sms"
+  std::string stage;                         // "probe" | "finetune" | "sms" | "convert"
   std::string path;                          // the checkpoint file read
   nlohmann::json config;                     // the resolved config stored with the checkpoint
   std::shared_ptr<torch::nn::Module> model;  // SegmentationModelImpl or SmsModelImpl, eval mode
   int64_t num_classes = 0;
+  // Rows of the classifier when it has more than num_classes (an imported upstream head that
+  // counts the ignore class); 0 otherwise. logits() returns the first num_classes columns.
+  int64_t head_rows = 0;
   std::vector<std::string> class_names;      // from the config's label map ("class_<i>" if unknown)
   // The training data's label map (raw ids <-> train ids); null when it could not be found (the
   // training data moved away and its config names no map).

@@ -17,12 +17,16 @@ nlohmann::json export_model(const std::string& checkpoint, const std::string& ou
   info.source = seg.path.empty() ? checkpoint : seg.path;
   info.config = seg.config;
   info.class_names = seg.class_names;
+  // An imported head may count the ignore class too (FRNet's last row): the file gives every row.
+  for (int64_t c = static_cast<int64_t>(info.class_names.size()); c < seg.head_rows; ++c)
+    info.class_names.push_back(c + 1 == seg.head_rows ? "ignore" : "row_" + std::to_string(c));
   torch::jit::Module m;
   try {
     if (auto sms = std::dynamic_pointer_cast<SmsModelImpl>(seg.model)) {
       m = script_sms_model(*sms, info);
     } else if (auto single = std::dynamic_pointer_cast<SegmentationModelImpl>(seg.model)) {
-      m = script_segmentation_model(*single, info);
+      // An imported upstream net keeps its own classifier, all of its rows (upstream's logits).
+      m = single->head ? script_segmentation_model(*single, info) : script_backbone_logits(*single->backbone, info);
     } else {
       throw std::runtime_error("the loaded model is neither a segmentation model nor an SMS model");
     }

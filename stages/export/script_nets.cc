@@ -216,20 +216,26 @@ VoxelVars emit_voxel_view(ScriptWriter& w, int64_t in_channels, const bb::VoxelV
     const std::string phi = w.assign("phi", "torch.atan2(" + y + ", " + x + ") * " + script_float(180.0 / M_PI));
     metric = w.assign("metric", "torch.stack([" + rho + ", " + phi + ", " + z + "], 1).contiguous()");
   }
+  std::array<double, 3> divide_by = o.size;
+  std::string size_buf;
+  if (o.quantize == "round" || want_positions)
+    size_buf = w.buffer(at::tensor({o.size[0], o.size[1], o.size[2]}, at::kDouble).to(at::kFloat), prefix + ".voxel_size");
+  if (o.quantize == "round") {  // float32 divide, ties to even (backbones/voxel_view.cc)
+    metric = w.assign("metric_q", "torch.round(" + metric + " / " + size_buf + ").contiguous()");
+    divide_by = {1.0, 1.0, 1.0};
+  }
   const std::string raw = w.fresh("vox_raw");
   v.inverse = w.fresh("vox_inverse");
   w.line(raw + ", " + v.inverse + " = ops.limoe.voxelize(" + metric + ", batch, [" +
-         script_float(o.size[0]) + ", " + script_float(o.size[1]) + ", " + script_float(o.size[2]) + "])");
+         script_float(divide_by[0]) + ", " + script_float(divide_by[1]) + ", " + script_float(divide_by[2]) + "])");
   const std::string c64 = w.assign("vox_c64", raw + ".long()");
   // One scan: the per-scan minimum is the minimum over all voxels.
   const std::string mins = w.assign("vox_min", "torch.amin(" + c64 + "[:, 1:4], [0])");
   v.coords = w.assign("vox_coords", "torch.cat([" + c64 + "[:, 0:1], " + c64 + "[:, 1:4] - " + mins +
                                         ".unsqueeze(0)], 1).int().contiguous()");
   if (want_positions) {
-    const std::string size = w.buffer(
-        at::tensor({o.size[0], o.size[1], o.size[2]}, at::kDouble).to(at::kFloat), prefix + ".voxel_size");
-    v.positions = w.assign("vox_pos", "(" + metric + " / " + size + " - " + mins +
-                                          ".float().unsqueeze(0)).contiguous()");
+    const std::string scaled = o.quantize == "round" ? metric : "(" + metric + " / " + size_buf + ")";
+    v.positions = w.assign("vox_pos", "(" + scaled + " - " + mins + ".float().unsqueeze(0)).contiguous()");
   }
   const std::string m = w.assign("vox_m", raw + ".size(0)");
   const std::string feats = w.assign("vox_in", "points[:, 0:" + str(in_channels) + "].contiguous()");
@@ -475,15 +481,29 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
   const bb::FRNetOptions& o = net.options;
   const bb::RangeViewOptions& rv = o.range();
   const std::string H = str(rv.height), W = str(rv.width);
-  const std::string xyz = w.assign("xyz", "points[:, 0:3].contiguous()");
+  const std::string fov = script_float(rv.fov_up) + ", " + script_float(rv.fov_down);
+  // As FRNetImpl::forward: RangeInterpolation first (its points are cut off the outputs).
+  const std::string num_input = w.assign("num_input", "points.size(0)");
+  std::string pts = "points", bt = "batch";
+  if (rv.interpolate_width > 0) {
+    pts = w.fresh("fr_points");
+    bt = w.fresh("fr_batch");
+    w.line(pts + ", " + bt + " = ops.limoe.range_interpolate(points[:, 0:" + str(o.in_channels()) + "].contiguous(), batch, " +
+           H + ", " + str(rv.interpolate_width) + ", " + fov + ")");
+  }
+  const std::string xyz = w.assign("xyz", pts + "[:, 0:3].contiguous()");
   const std::string rows = w.fresh("rows"), cols = w.fresh("cols"), depth = w.fresh("depth");
-  w.line(rows + ", " + cols + ", " + depth + " = ops.limoe.range_project(" + xyz + ", " + H + ", " + W + ", " +
-         script_float(rv.fov_up) + ", " + script_float(rv.fov_down) + ")");
+  if (rv.projection == "upstream") {
+    w.line(rows + ", " + cols + " = ops.limoe.frnet_project(" + xyz + ", " + H + ", " + W + ", " + fov + ")");
+    w.line(depth + " = torch.norm(" + xyz + ", 2, [1])");
+  } else {
+    w.line(rows + ", " + cols + ", " + depth + " = ops.limoe.range_project(" + xyz + ", " + H + ", " + W + ", " + fov + ")");
+  }
   auto pixel_index = [&](int64_t stride, const std::string& h, const std::string& wd) {
     PixelVars p{"", h, wd};
     const std::string r = stride == 1 ? rows : w.assign("pr", "torch.div(" + rows + ", " + str(stride) + ", rounding_mode=\"floor\")");
     const std::string c = stride == 1 ? cols : w.assign("pc", "torch.div(" + cols + ", " + str(stride) + ", rounding_mode=\"floor\")");
-    p.index = w.assign("pix", "(batch * " + h + " + " + r + ") * " + wd + " + " + c);
+    p.index = w.assign("pix", "(" + bt + " * " + h + " + " + r + ") * " + wd + " + " + c);
     return p;
   };
   auto pixel_to_point = [&](const std::string& map, const PixelVars& p) {
@@ -501,7 +521,7 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
   w.line(fids + ", " + inv + ", _counts = torch._unique2(" + full.index + ", True, True, False)");
   const std::string nf = w.assign("num_frustums", fids + ".size(0)");
   const std::string centre = w.assign("centre", "ops.limoe.scatter_reduce(" + xyz + ", " + inv + ", " + nf + ", \"mean\")");
-  std::string f = w.assign("h", "torch.cat([points[:, 0:" + str(o.in_channels()) + "], " + depth + ".unsqueeze(1), " +
+  std::string f = w.assign("h", "torch.cat([" + pts + "[:, 0:" + str(o.in_channels()) + "], " + depth + ".unsqueeze(1), " +
                                     xyz + " - " + centre + ".index_select(0, " + inv + ")], 1)");
   f = emit_bn(w, *net.pre_norm, f, prefix + ".pre_norm");
   std::vector<std::string> enc_feats;
@@ -566,7 +586,7 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
     point_out = emit_point_layer(w, *at_index<bb::PointLayerImpl>(*net.point_fuse_layers, i, prefix + ".point_fuse_layers"),
                                  point_out, prefix + ".point_fuse_layers." + str(static_cast<int64_t>(i)));
   ScriptedNet out;
-  out.point_feats = point_out;
+  out.point_feats = rv.interpolate_width > 0 ? w.assign("h", point_out + "[0:" + num_input + "]") : point_out;
   if (want_logits) {
     if (!net.decode_head) throw std::runtime_error("export: " + prefix + ": the net has no head (num_classes = 0)");
     std::string h = pixel_to_point(fused_map, full);
@@ -578,6 +598,7 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
     }
     out.logits = emit_linear(w, *at_index<torch::nn::LinearImpl>(*net.decode_head, layers, prefix + ".decode_head"), h,
                              prefix + ".decode_head." + str(static_cast<int64_t>(layers)));
+    if (rv.interpolate_width > 0) out.logits = w.assign("logits", out.logits + "[0:" + num_input + "]");
   }
   return out;
 }

@@ -31,6 +31,7 @@ SegmentationConfig SegmentationConfig::read(config::ConfigObject& root, Segmenta
     c.backbone = model.raw("backbone");
     c.num_classes = model.get<int64_t>("num_classes", c.num_classes);
     if (c.num_classes < 0) model.fail("num_classes", "must be >= 0");
+    c.head = segmentation_head_from_string(model.get<std::string>("head", "linear"), model.key_path("head"));
     model.finish();
   }
   {
@@ -61,10 +62,32 @@ SegmentationConfig SegmentationConfig::read(config::ConfigObject& root, Segmenta
   return c;
 }
 
-SegmentationModelImpl::SegmentationModelImpl(const nlohmann::json& backbone_cfg, int64_t num_classes) {
-  TORCH_CHECK(num_classes > 0, "segmentation model: num_classes must be > 0");
-  backbone = register_module("backbone", backbones::build_backbone(backbone_cfg, "model.backbone"));
-  head = register_module("head", torch::nn::Linear(backbone->feature_dim(), num_classes));
+SegmentationHead segmentation_head_from_string(const std::string& s, const std::string& json_path) {
+  if (s == "linear") return SegmentationHead::kLinear;
+  if (s == "backbone") return SegmentationHead::kBackbone;
+  throw std::runtime_error(json_path + ": expected \"linear\" or \"backbone\", got \"" + s + "\"");
+}
+
+SegmentationModelImpl::SegmentationModelImpl(const nlohmann::json& backbone_cfg, int64_t num_classes,
+                                             SegmentationHead kind)
+    : head_kind(kind) {
+  if (kind != SegmentationHead::kNone)
+    TORCH_CHECK(num_classes > 0, "segmentation model: num_classes must be > 0");
+  nlohmann::json cfg = backbone_cfg;
+  if (kind == SegmentationHead::kBackbone) {
+    nlohmann::json& b = cfg.contains("model") ? cfg["model"]["backbone"] : cfg;
+    b["num_classes"] = num_classes;
+  }
+  backbone = register_module("backbone", backbones::build_backbone(cfg, "model.backbone"));
+  if (kind == SegmentationHead::kLinear)
+    head = register_module("head", torch::nn::Linear(backbone->feature_dim(), num_classes));
+}
+
+torch::Tensor SegmentationModelImpl::logits(const backbones::BackboneInput& input) {
+  backbones::BackboneOutput out = backbone->forward(input);
+  if (head) return head->forward(out.point_feats);
+  TORCH_CHECK(out.logits.defined(), "segmentation model: the backbone gave no logits (no head)");
+  return out.logits;
 }
 
 torch::Tensor SegmentationModelImpl::point_features(const data::Batch& batch) {
@@ -82,6 +105,9 @@ SegmentationTask::SegmentationTask(SegmentationConfig cfg)
     : LabelledTask(cfg.train_data, cfg.val_data, cfg.num_classes), cfg_(std::move(cfg)) {}
 
 std::shared_ptr<torch::nn::Module> SegmentationTask::build_model() {
+  if (cfg_.head != SegmentationHead::kLinear)
+    throw std::runtime_error("model.head: \"backbone\" is for evaluating imported nets; probe and finetune "
+                             "train a linear head (init_from an imported checkpoint with \"backbone.head.\": null)");
   auto m = std::make_shared<SegmentationModelImpl>(cfg_.backbone, num_classes_);
   if (frozen())
     for (auto& p : m->backbone->parameters()) p.set_requires_grad(false);

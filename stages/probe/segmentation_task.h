@@ -34,10 +34,19 @@ enum class SegmentationMode { kLinearProbe, kFinetune };
 //                        each training scan are computed once, unaugmented, and reused),
 //                      "eval_every": 0 (epochs between evaluations on data.val; 0 = at the end)}
 // "augment": {AugmentConfig} (ignored with cache_features)
+// Where a segmentation model's classes come from: a Linear D -> C on the backbone's per-point
+// features (ours, "head."), the backbone's own classifier (built with num_classes = C; upstream
+// nets imported by `convert`, e.g. FRNet's FRHead), or none (a backbone alone, for init_from).
+enum class SegmentationHead { kLinear, kBackbone, kNone };
+
+// "linear" | "backbone" (model.head); throws naming `json_path` otherwise.
+SegmentationHead segmentation_head_from_string(const std::string& s, const std::string& json_path);
+
 struct SegmentationConfig {
   SegmentationMode mode = SegmentationMode::kLinearProbe;
   nlohmann::json backbone;
   int64_t num_classes = 0;
+  SegmentationHead head = SegmentationHead::kLinear;  // model.head: "linear" (default) | "backbone"
   DataSourceConfig train_data;
   std::optional<DataSourceConfig> val_data;
   double ce_weight = 1.0;
@@ -52,11 +61,15 @@ struct SegmentationConfig {
 
 std::string to_string(SegmentationMode mode);
 
-// backbone + head (Linear D -> C on per-point features): the prefixes "backbone." (what init_from
-// maps the stage-1 weights to) and "head.".
+// backbone + head: the prefixes "backbone." (what init_from maps the stage-1 weights to) and
+// "head." (kLinear only).
 class SegmentationModelImpl : public torch::nn::Module {
  public:
-  SegmentationModelImpl(const nlohmann::json& backbone, int64_t num_classes);
+  SegmentationModelImpl(const nlohmann::json& backbone, int64_t num_classes,
+                        SegmentationHead head_kind = SegmentationHead::kLinear);
+  // [P, C] logits of a batch input (either head kind).
+  torch::Tensor logits(const backbones::BackboneInput& input);
+  SegmentationHead head_kind = SegmentationHead::kLinear;
   // Per-point features [P, D] of a batch.
   torch::Tensor point_features(const data::Batch& batch);
   std::shared_ptr<backbones::Backbone> backbone;

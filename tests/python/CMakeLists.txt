@@ -17,3 +17,12 @@ add_test(NAME python.export
     ${PROJECT_BINARY_DIR}/tests/export/fixture)
 set_tests_properties(python.export PROPERTIES FIXTURES_REQUIRED limoe_export TIMEOUT 120
   ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+# --- interop: upstream checkpoints in and out against the PyTorch reference in upstream/ ---
+add_test(NAME python.interop
+  COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_interop.py $<TARGET_FILE:limoe_train>
+    $<TARGET_FILE:limoe_ops> ${LIMOE_FIXTURES_DIR} ${PROJECT_BINARY_DIR}/test_scratch/interop)
+set_tests_properties(python.interop PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77
+  ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;OMP_NUM_THREADS=2")
+add_test(NAME python.upstream_reference
+  COMMAND ${LIMOE_TEST_PYTHON} -m upstream.test_reference WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(python.upstream_reference PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")

@@ -47,6 +47,16 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_export_checkpoint.cc
 )
 
+# --- convert ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_convert.cc
+)
+
+# --- configs: every shipped config resolves and reads strictly ---
+list(APPEND LIMOE_STAGES_TEST_SOURCES
+  test_configs.cc
+)
+
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
 target_link_libraries(stages_tests PRIVATE limoe_stages)
 limoe_use_torch_pch(stages_tests)

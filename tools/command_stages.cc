@@ -1,21 +1,19 @@
-// `limoe_train pretrain` (stage 1, image-to-LiDAR) and `pretrain-2d` (the built-in image encoder
-// trained on the synthetic world's masks), plus the option plumbing every training command shares.
+// The option plumbing every training subcommand shares (tools/stage_cli.h) and the subcommands
+// themselves, one per registered stage (stages/registry.h).
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <stdexcept>
 
 #include "limoe/config/config.h"
-#include "limoe/io/atomic_file.h"
 #include "limoe/io/runtime.h"
 #include "stages/engine/distributed.h"
 #include "stages/engine/launcher.h"
-#include "stages/pretrain/pretrain_task.h"
-#include "stages/pretrain_2d/pretrain_2d_task.h"
+#include "stages/registry.h"
 #include "tools/commands.h"
 #include "tools/stage_cli.h"
 
@@ -36,50 +34,6 @@ std::vector<std::string> own_command_line() {
 
 std::string default_work_dir(const std::string& config) {
   return (fs::path("work_dirs") / fs::path(config).stem()).string();
-}
-
-void run_pretrain(StageRun& run) {
-  config::ConfigObject root(run.config, "", run.source);
-  const stages::EngineConfig engine = stages::EngineConfig::read(root);
-  stages::PretrainConfig cfg = stages::PretrainConfig::read(root);
-  root.finish();
-  stages::PretrainTask task(cfg);
-  stages::Trainer trainer(task, engine, run.options);
-  if (cfg.image_encoder.value("type", "") == "small_cnn" && !engine.init_from)
-    trainer.log("warning: the small_cnn teacher has no init_from (random weights); train it with "
-                "`limoe_train pretrain-2d` and load it with init_from (docs/stage1.md)");
-  trainer.log("stage 1: " + std::to_string(task.dataset_size()) + " scans from " + cfg.train_data.spec.root + ", " +
-              std::to_string(trainer.config().train.batch_size) + " per rank");
-  trainer.train();
-  const auto& c = task.superpixel_cache();
-  trainer.log("superpixel cache: " + std::to_string(c.misses()) + " SLIC runs, " + std::to_string(c.hits()) +
-              " memory hits, " + std::to_string(c.disk_hits()) + " disk hits");
-  trainer.log("done: " + trainer.checkpoint_dir() + "/last.ckpt (load \"backbone.\" into later stages)");
-}
-
-void run_pretrain_2d(StageRun& run) {
-  config::ConfigObject root(run.config, "", run.source);
-  const stages::EngineConfig engine = stages::EngineConfig::read(root);
-  stages::Pretrain2dConfig cfg = stages::Pretrain2dConfig::read(root);
-  root.finish();
-  stages::Pretrain2dTask task(cfg);
-  stages::Trainer trainer(task, engine, run.options);
-  trainer.train();
-  if (cfg.val_data && trainer.is_lead()) {
-    stages::DataSource val(*cfg.val_data);
-    auto* model = dynamic_cast<stages::Pretrain2dModelImpl*>(&trainer.model());
-    const metrics::ConfusionMatrix cm = task.evaluate(*model, val);
-    nlohmann::json j;
-    j["pixel_miou"] = 100.0 * cm.miou();
-    j["pixel_accuracy"] = 100.0 * cm.accuracy();
-    j["scans"] = val.size();
-    io::write_text_atomically((fs::path(run.options.work_dir) / "eval.json").string(), j.dump(2) + "\n");
-    std::ostringstream msg;
-    msg << "pixel mIoU on " << val.size() << " val scans: " << j["pixel_miou"].get<double>() << " (accuracy "
-        << j["pixel_accuracy"].get<double>() << ")";
-    trainer.log(msg.str());
-  }
-  trainer.log("done: " + trainer.checkpoint_dir() + "/last.ckpt (stage 1 loads \"image_encoder.\" from it)");
 }
 
 }  // namespace
@@ -133,22 +87,21 @@ void run_stage_command(const std::string& stage, const StageCliArgs& a, const Gl
   body(run);
 }
 
-void register_pretrain_commands(CLI::App& app, GlobalOptions& global) {
-  auto pre = std::make_shared<StageCliArgs>();
-  CLI::App* p = app.add_subcommand("pretrain", "Stage 1: image-to-LiDAR contrastive pretraining of a 3D net "
-                                               "(SLIC superpixels, frozen image encoder)");
-  add_stage_options(p, *pre);
-  p->callback([pre, &global] {
-    global.action = [pre, &global] { run_stage_command("pretrain", *pre, global, run_pretrain); };
-  });
-
-  auto p2 = std::make_shared<StageCliArgs>();
-  CLI::App* q = app.add_subcommand("pretrain-2d", "Train the built-in image encoder on the synthetic world's class "
-                                                  "masks (the stand-in for ImageNet/DINOv2 weights)");
-  add_stage_options(q, *p2);
-  q->callback([p2, &global] {
-    global.action = [p2, &global] { run_stage_command("pretrain-2d", *p2, global, run_pretrain_2d); };
-  });
+void register_stage_commands(CLI::App& app, GlobalOptions& global) {
+  for (const auto& stage : stages::registered_stages()) {
+    auto args = std::make_shared<StageCliArgs>();
+    CLI::App* cmd = app.add_subcommand(stage.name, stage.summary);
+    add_stage_options(cmd, *args);
+    const std::string name = stage.name;
+    cmd->callback([args, &global, name] {
+      global.action = [args, &global, name] {
+        run_stage_command(name, *args, global, [name](StageRun& run) {
+          const nlohmann::json eval = stages::run_stage(name, run.config, run.source, run.options);
+          if (!eval.is_null()) std::cout << eval.dump() << "\n";
+        });
+      };
+    });
+  }
 }
 
 }  // namespace limoe::tools
