@@ -17,3 +17,7 @@ add_test(NAME python.export
     ${PROJECT_BINARY_DIR}/tests/export/fixture)
 set_tests_properties(python.export PROPERTIES FIXTURES_REQUIRED limoe_export TIMEOUT 120
   ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+# --- pth interop: real torch.save / torch.load against the C++ reader and writer (pth_dump) ---
+add_test(NAME python.pth_io
+  COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_pth_io.py $<TARGET_FILE:pth_dump>)
+set_tests_properties(python.pth_io PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")

@@ -282,8 +282,13 @@ std::string PickleValue::describe() const {
     case PickleKind::kInt: return "int " + std::to_string(node_->i);
     case PickleKind::kBigInt: return "int (" + std::to_string(node_->s.size()) + " bytes)";
     case PickleKind::kFloat: os << "float " << node_->f; return os.str();
-    case PickleKind::kString:
-      return "str '" + (node_->s.size() > 40 ? node_->s.substr(0, 40) + "..." : node_->s) + "'";
+    case PickleKind::kString: {
+      // Short and on one line: control characters become '?'.
+      std::string t = node_->s.size() > 40 ? node_->s.substr(0, 40) + "..." : node_->s;
+      for (auto& c : t)
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+      return "str '" + t + "'";
+    }
     case PickleKind::kBytes: return "bytes(" + std::to_string(node_->s.size()) + ")";
     case PickleKind::kList: return "list(" + std::to_string(node_->items.size()) + ")";
     case PickleKind::kTuple: return "tuple(" + std::to_string(node_->items.size()) + ")";

@@ -221,12 +221,14 @@ PthFile read_archive(std::shared_ptr<caffe2::serialize::ReadAdapterInterface> in
       throw PthError(name + ": cannot read " + what + " " + rec + ": " + c10_message(e));
     }
   };
-  if (!reader->hasRecord("data.pkl")) {
-    if (reader->hasRecord("constants.pkl") || reader->hasRecord("code/"))
-      throw PthError(name + ": a TorchScript archive (torch.jit.save), not a torch.save checkpoint; load it with "
-                     "torch::jit::load");
-    throw PthError(name + ": no data.pkl in the archive (not a torch.save checkpoint)");
-  }
+  // TorchScript archives (torch.jit.save) hold a data.pkl too, of __torch__ objects: refuse them
+  // here rather than hand back a tree without a state dict.
+  bool torchscript = reader->hasRecord("constants.pkl");
+  for (const auto& r : file.records) torchscript = torchscript || r.rfind("code/", 0) == 0;
+  if (torchscript)
+    throw PthError(name + ": a TorchScript archive (torch.jit.save), not a torch.save checkpoint; load it with "
+                   "torch::jit::load");
+  if (!reader->hasRecord("data.pkl")) throw PthError(name + ": no data.pkl in the archive (not a torch.save checkpoint)");
   if (reader->hasRecord("byteorder")) {
     auto [ptr, n] = record("byteorder", "record");
     const std::string order(static_cast<const char*>(ptr.get()), n);

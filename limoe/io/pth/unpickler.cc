@@ -741,18 +741,26 @@ PickleValue unpickle(const uint8_t* data, size_t size, const PersistentLoader& l
     const char* name = opcode_name(vm.opcode());
     return "offset " + std::to_string(vm.position()) + (name ? std::string(" (") + name + ")" : std::string()) + ": ";
   };
+  // Messages stay on one line whatever names or strings the file holds.
+  auto one_line = [](std::string m) {
+    const auto nl = m.find('\n');
+    if (nl != std::string::npos && m.find("Exception raised from") != std::string::npos) m.resize(nl);
+    for (auto& c : m)
+      if (static_cast<unsigned char>(c) < 0x20) c = '?';
+    return m;
+  };
   try {
     return vm.run();
   } catch (const VmError& e) {
-    throw PthError(where() + e.what);
+    throw PthError(one_line(where() + e.what));
   } catch (const PthError& e) {
-    throw PthError(where() + e.what());
+    throw PthError(one_line(where() + e.what()));
   } catch (const c10::Error& e) {
-    throw PthError(where() + e.what_without_backtrace());
+    throw PthError(one_line(where() + e.what_without_backtrace()));
   } catch (const std::bad_alloc&) {
     throw PthError(where() + "out of memory");
   } catch (const std::exception& e) {
-    throw PthError(where() + e.what());
+    throw PthError(one_line(where() + e.what()));
   }
 }
 
