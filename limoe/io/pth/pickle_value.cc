@@ -207,6 +207,11 @@ const PickleValue& PickleValue::dict_attributes() const {
 
 const PickleValue* PickleValue::find(const std::string& key) const {
   if (kind() != PickleKind::kDict) return nullptr;
+  if (key.size() + 1 > kMaxHashedKeyBytes) {  // long keys are not indexed
+    for (const auto& [k, v] : node_->entries)
+      if (k.kind() == PickleKind::kString && k.node_->s == key) return &v;
+    return nullptr;
+  }
   auto it = node_->key_index.find("s" + key);
   return it == node_->key_index.end() ? nullptr : &node_->entries[it->second].second;
 }
@@ -244,8 +249,17 @@ void PickleValue::set_dict_attributes(PickleValue state) {
 }
 
 std::string hash_key(const PickleValue& v, int depth) {
-  if (depth > 32) return "";
+  std::string h = hash_key_unbounded(v, depth);
+  // Keys longer than this are treated as unhashable (kept, never merged): hashing them on every
+  // SETITEM would let a small hostile pickle (one long key fetched from the memo a million times)
+  // cost minutes. Checkpoint keys are far shorter.
+  return h.size() > kMaxHashedKeyBytes ? std::string() : h;
+}
+
+std::string hash_key_unbounded(const PickleValue& v, int depth) {
+  if (depth > 8) return "";
   const PickleNode* n = v.node();
+  if (n->s.size() > kMaxHashedKeyBytes) return "";
   switch (n->kind) {
     case PickleKind::kNone: return "N";
     case PickleKind::kBool:
@@ -263,9 +277,10 @@ std::string hash_key(const PickleValue& v, int depth) {
     case PickleKind::kTuple: {
       std::string out = "(";
       for (const auto& e : n->items) {
-        std::string h = hash_key(e, depth + 1);
+        std::string h = hash_key_unbounded(e, depth + 1);
         if (h.empty()) return "";
         out += std::to_string(h.size()) + ":" + h;
+        if (out.size() > kMaxHashedKeyBytes) return "";
       }
       return out + ")";
     }

@@ -144,7 +144,10 @@ struct PickleNode {
 };
 
 // Text that identifies a hashable key the way Python's == would for the kinds a checkpoint uses
-// (str, bytes, int/bool, float, None, tuples of those); "" when the value is not hashable.
+// (str, bytes, int/bool, float, None, tuples of those); "" when the value is not hashable or its
+// text would exceed kMaxHashedKeyBytes (such keys are kept as they come, never merged).
+constexpr size_t kMaxHashedKeyBytes = 1024;
 std::string hash_key(const PickleValue& v, int depth = 0);
+std::string hash_key_unbounded(const PickleValue& v, int depth);
 
 }  // namespace limoe::io::pth

@@ -174,6 +174,23 @@ TEST_CASE("pickle VM: malformed input gives one clear error", "[io][pth]") {
   CHECK_THAT(error_of(huge), Catch::Contains("nesting deeper"));
 }
 
+TEST_CASE("pickle VM: a long key fetched from the memo many times stays fast", "[io][pth]") {
+  // 200k SETITEMs of one 200 kB key: hashing it each time would take minutes.
+  std::string p = "\x80\x02}"s;
+  const uint32_t n = 200000;
+  p += "X" + std::string(reinterpret_cast<const char*>(&n), 4) + std::string(n, 'k') + "q\x00Ns"s;
+  for (int i = 0; i < 200000; ++i) p += "h\x00Ns"s;
+  p += ".";
+  PickleValue v = run(p);
+  CHECK(v.entries().size() == 200001);  // too long to be merged: kept as they come
+  CHECK(v.find(std::string(n, 'k')) != nullptr);
+  // Short duplicate keys are merged like Python's dict: the first place, the last value.
+  PickleValue d = run("\x80\x02}(X\x01\x00\x00\x00" "aK\x01X\x01\x00\x00\x00" "bK\x02X\x01\x00\x00\x00" "aK\x03u."s);
+  REQUIRE(d.entries().size() == 2);
+  CHECK(d.entries()[0].first.as_string() == "a");
+  CHECK(d.entries()[0].second.as_int() == 3);
+}
+
 TEST_CASE("view_storage checks every element lies inside the storage", "[io][pth]") {
   at::Tensor st = at::arange(10, at::kFloat);
   CHECK(pth::view_storage(st, 2, {2, 3}, {3, 1}).equal(st.slice(0, 2, 8).view({2, 3})));
