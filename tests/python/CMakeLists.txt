@@ -26,3 +26,7 @@ set_tests_properties(python.interop PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77
 add_test(NAME python.upstream_reference
   COMMAND ${LIMOE_TEST_PYTHON} -m upstream.test_reference WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(python.upstream_reference PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+# --- pth interop: real torch.save / torch.load against the C++ reader and writer (pth_dump) ---
+add_test(NAME python.pth_io
+  COMMAND ${LIMOE_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_pth_io.py $<TARGET_FILE:pth_dump>)
+set_tests_properties(python.pth_io PROPERTIES TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
