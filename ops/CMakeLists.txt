@@ -20,6 +20,7 @@ add_library(limoe_ops SHARED
   cpu/segments.cc
   cpu/tile_gemm.cc
   cpu/tile_gemm_avx2.cc
+  cpu/tile_gemm_avx512.cc
   cpu/voxelize_kernel.cc
   cpu/range_project_kernel.cc
   cpu/scatter_reduce_kernel.cc
@@ -32,9 +33,11 @@ add_library(limoe_ops SHARED
   autograd/devoxelize_autograd.cc
   autograd/sparse_conv_autograd.cc
 )
-# Only this TU is built for AVX2+FMA; it includes no torch header and runs only when the CPU
-# reports both features (cpu/tile_gemm.cc checks at load time).
+# Only these TUs are built for wider ISAs; they include no torch header and run only when the CPU
+# reports the features (cpu/tile_gemm.cc asks cpuid at the first use; LIMOE_ISA can force one).
 set_source_files_properties(cpu/tile_gemm_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(cpu/tile_gemm_avx512.cc PROPERTIES COMPILE_OPTIONS
+  "-mavx512f;-mavx512bw;-mavx512vl")
 target_include_directories(limoe_ops PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)

@@ -311,6 +311,7 @@ at::Tensor sparse_conv3d_mapped_cpu(const at::Tensor& feats, const at::Tensor& w
                                     const at::Tensor& in_index, const at::Tensor& out_index,
                                     const at::Tensor& offset_counts, int64_t num_out) {
   check_conv_args(feats, weight, offset_counts, num_out);
+  (void)tile_fma_isa();  // an invalid LIMOE_ISA throws here, outside any parallel region
   const Pairs pr = make_pairs(in_index, out_index, offset_counts, feats.size(0), num_out, true);
   const int64_t cin = feats.size(1), cout = weight.size(2), k3 = weight.size(0);
   if (pr.start[k3] == 0 || cin == 0 || cout == 0) return at::zeros({num_out, cout}, feats.options());
@@ -331,6 +332,7 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
     bool need_feats, bool need_weight) {
   const int64_t n = feats.size(0), cin = feats.size(1), cout = weight.size(2);
   const int64_t k3 = weight.size(0), num_out = grad_out.size(0);
+  (void)tile_fma_isa();  // an invalid LIMOE_ISA throws here, outside any parallel region
   TORCH_CHECK(grad_out.dim() == 2 && grad_out.size(1) == cout, kOp,
               ": grad_out must be [num_out, Cout], got ", detail::describe(grad_out));
   const at::Tensor g = grad_out.to(feats.scalar_type()).contiguous();

@@ -1,10 +1,14 @@
-// tile_fma(): picks the AVX2+FMA kernel when the CPU has it, else a scalar loop that computes
-// the very same fused multiply-add chains (std::fma rounds once, like the vector instruction).
-// Also the B packers, which are plain copies.
+// tile_fma() / tile_fma_outer(): dispatch to the AVX-512 or AVX2+FMA kernel by what the CPU
+// reports (or what LIMOE_ISA / set_tile_isa force), else a scalar loop that computes the very
+// same fused multiply-add chains (std::fma rounds once, like the vector instructions). Also the
+// B packers, which are plain copies.
 #include "ops/cpu/tile_gemm.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <stdexcept>
 
 #include "ops/cpu/tile_gemm_impl.h"
 
@@ -53,31 +57,87 @@ void pack_panels(int64_t kdim, int64_t ncols, T* packed, Get get) {
   }
 }
 
-bool cpu_has_avx2_fma() {
+enum Isa : int { kScalar = 0, kAvx2 = 1, kAvx512 = 2, kIsaCount = 3 };
+constexpr const char* kIsaNames[kIsaCount] = {"scalar", "avx2", "avx512"};
+
+bool cpu_supports(Isa isa) {
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  switch (isa) {
+    case kScalar: return true;
+    case kAvx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    case kAvx512:
+      return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+             __builtin_cpu_supports("avx512vl");
+    default: return false;
+  }
 }
 
-const bool kUseAvx2 = cpu_has_avx2_fma();
+Isa widest_supported() {
+  for (int i = kIsaCount - 1; i > 0; --i)
+    if (cpu_supports(static_cast<Isa>(i))) return static_cast<Isa>(i);
+  return kScalar;
+}
+
+std::string join_available() {
+  std::string out;
+  for (int i = 0; i < kIsaCount; ++i)
+    if (cpu_supports(static_cast<Isa>(i))) out += std::string(out.empty() ? "" : ", ") + kIsaNames[i];
+  return out;
+}
+
+// The named ISA, or invalid_argument; `what` says where the name came from.
+Isa parse_isa(const std::string& name, const std::string& what) {
+  for (int i = 0; i < kIsaCount; ++i) {
+    if (name != kIsaNames[i]) continue;
+    if (!cpu_supports(static_cast<Isa>(i)))
+      throw std::invalid_argument(what + ": this CPU does not support " + name +
+                                  "; available here: " + join_available());
+    return static_cast<Isa>(i);
+  }
+  throw std::invalid_argument(what + ": unknown instruction set \"" + name +
+                              "\"; allowed values: scalar, avx2, avx512 (available here: " +
+                              join_available() + ")");
+}
+
+Isa isa_from_env_value(const char* value) {
+  if (value == nullptr || *value == '\0') return widest_supported();
+  return parse_isa(value, std::string("LIMOE_ISA=") + value);
+}
+
+// -1 until the first use reads LIMOE_ISA (an invalid value leaves it at -1, so every use
+// reports the error again).
+std::atomic<int> g_isa{-1};
+
+Isa active_isa() {
+  int v = g_isa.load(std::memory_order_relaxed);
+  if (v >= 0) return static_cast<Isa>(v);
+  int expected = -1;
+  g_isa.compare_exchange_strong(expected, isa_from_env_value(std::getenv("LIMOE_ISA")));
+  return static_cast<Isa>(g_isa.load());
+}
 
 template <typename T>
 void tile_fma_any(int64_t rows, const T* const* a_rows, int64_t a_step, const T* packed_b,
                   int64_t kdim, T* const* c_rows, int64_t ncols) {
   if (rows <= 0 || ncols <= 0) return;
-  if (kUseAvx2)
-    detail::tile_fma_avx2(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
-  else
-    tile_fma_scalar(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+  switch (active_isa()) {
+    case kAvx512:
+      detail::tile_fma_avx512(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+      break;
+    case kAvx2: detail::tile_fma_avx2(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols); break;
+    default: tile_fma_scalar(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols); break;
+  }
 }
 
 template <typename T>
 void tile_fma_outer_any(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
                         const T* const* b_ptrs, T* const* c_rows) {
   if (rows <= 0 || ncols <= 0) return;
-  if (kUseAvx2)
-    detail::tile_fma_outer_avx2(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
-  else
-    tile_fma_outer_scalar(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
+  switch (active_isa()) {
+    case kAvx512: detail::tile_fma_outer_avx512(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case kAvx2: detail::tile_fma_outer_avx2(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
+    default: tile_fma_outer_scalar(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
+  }
 }
 
 }  // namespace
@@ -114,6 +174,22 @@ void tile_fma(int64_t rows, const double* const* a_rows, int64_t a_step, const d
   tile_fma_any(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
 }
 
-const char* tile_fma_isa() { return kUseAvx2 ? "avx2" : "scalar"; }
+const char* tile_fma_isa() { return kIsaNames[active_isa()]; }
+
+std::string set_tile_isa(const std::string& isa) {
+  const Isa want = parse_isa(isa, "set_tile_isa(\"" + isa + "\")");
+  const std::string before = kIsaNames[active_isa()];
+  g_isa.store(want);
+  return before;
+}
+
+std::vector<std::string> available_tile_isas() {
+  std::vector<std::string> out;
+  for (int i = 0; i < kIsaCount; ++i)
+    if (cpu_supports(static_cast<Isa>(i))) out.emplace_back(kIsaNames[i]);
+  return out;
+}
+
+std::string resolve_tile_isa(const char* value) { return kIsaNames[isa_from_env_value(value)]; }
 
 }  // namespace limoe::ops::cpu

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <vector>
 
 namespace limoe::ops::cpu {
 
@@ -48,7 +50,23 @@ void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const float* cons
 void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
                     const double* const* b_ptrs, double* const* c_rows);
 
-// Which implementation tile_fma() uses on this CPU: "avx2" or "scalar".
+// Instruction sets of the tile kernels (tile_fma, tile_fma_outer): "scalar", "avx2" (AVX2 +
+// FMA, 6 x 16 float tiles) and "avx512" (AVX-512 F/BW/VL, 12 x 32 float tiles). All three compute
+// the same FMA chains, so their results are bit-identical. The default is the widest one the CPU
+// reports (cpuid via __builtin_cpu_supports; OPENBLAS_CORETYPE plays no part). The environment
+// variable LIMOE_ISA=scalar|avx2|avx512, read once at the first use, forces one; an unknown or
+// unsupported value makes that first use throw std::invalid_argument naming LIMOE_ISA and the
+// allowed and available values.
+
+// The one in use now.
 const char* tile_fma_isa();
+// Forces `isa` for every later call (all threads) and returns the one in use before, so a test
+// can restore it. Throws std::invalid_argument for an unknown name or one this CPU lacks.
+std::string set_tile_isa(const std::string& isa);
+// The instruction sets this CPU can run, narrowest first ("scalar" is always there).
+std::vector<std::string> available_tile_isas();
+// What LIMOE_ISA=`value` selects (nullptr or "" = the default): the name, or
+// std::invalid_argument as described above. Exposed for tests of the message.
+std::string resolve_tile_isa(const char* value);
 
 }  // namespace limoe::ops::cpu

@@ -16,4 +16,15 @@ void tile_fma_outer_avx2(int64_t rows, int64_t ncols, int64_t kdim, const float*
 void tile_fma_outer_avx2(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
                          const double* const* b_ptrs, double* const* c_rows);
 
+void tile_fma_avx512(int64_t rows, const float* const* a_rows, int64_t a_step,
+                     const float* packed_b, int64_t kdim, float* const* c_rows, int64_t ncols);
+void tile_fma_avx512(int64_t rows, const double* const* a_rows, int64_t a_step,
+                     const double* packed_b, int64_t kdim, double* const* c_rows, int64_t ncols);
+
+void tile_fma_outer_avx512(int64_t rows, int64_t ncols, int64_t kdim, const float* const* a_ptrs,
+                           const float* const* b_ptrs, float* const* c_rows);
+void tile_fma_outer_avx512(int64_t rows, int64_t ncols, int64_t kdim,
+                           const double* const* a_ptrs, const double* const* b_ptrs,
+                           double* const* c_rows);
+
 }  // namespace limoe::ops::cpu::detail

@@ -9,4 +9,5 @@ limoe_add_test_binary(ops_tests
   test_hash.cc
   test_kernel_map.cc
   test_sparse_conv.cc
+  test_tile_gemm.cc
 )

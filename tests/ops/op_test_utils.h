@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "ops/cpu/tile_gemm.h"
+
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
 
@@ -25,6 +27,16 @@ auto with_threads(int threads, Fn&& fn) {
     int n;
     ~Restore() { at::set_num_threads(n); }
   } restore{before};
+  return fn();
+}
+
+// Runs fn with the tile kernels forced to `isa` (ops/cpu/tile_gemm.h) and restores the previous.
+template <typename Fn>
+auto with_tile_isa(const std::string& isa, Fn&& fn) {
+  struct Restore {
+    std::string isa;
+    ~Restore() { limoe::ops::cpu::set_tile_isa(isa); }
+  } restore{limoe::ops::cpu::set_tile_isa(isa)};
   return fn();
 }
 

@@ -275,6 +275,47 @@ TEST_CASE("sparse conv forward and backward are bit-identical for 1 and 2 thread
   }
 }
 
+TEST_CASE("sparse conv forward and backward are bit-identical under every tile ISA",
+          "[ops][sparse_conv][determinism][tile_gemm]") {
+  // Forces each ISA this CPU has (scalar always, so CI runs the fallback) through a full
+  // sparse_conv3d_mapped forward + backward and compares with the default path, bit for bit.
+  // Channel counts cover the column tails: 20 -> 24, 16 -> 40 (float 16 + 8 and 32 + 8).
+  at::Tensor fine = random_coords(1500, 2, 10, 10);
+  KernelMap sub = limoe::ops::build_kernel_map(fine, 3, 1, 1, false, c10::nullopt);
+  KernelMap down = limoe::ops::build_kernel_map(fine, 2, 2, 1, false, c10::nullopt);
+  const std::string default_isa = limoe::ops::cpu::tile_fma_isa();
+  for (auto dtype : {at::kFloat, at::kDouble}) {
+    for (auto [cin, cout] : {std::pair<int64_t, int64_t>{20, 24}, {16, 40}}) {
+      for (const KernelMap* m : {&sub, &down}) {
+        const int64_t k3 = m->offset_counts.numel();
+        at::Tensor feats = at::randn({m->in_coords.size(0), cin}, at::kDouble).to(dtype);
+        at::Tensor weight = at::randn({k3, cin, cout}, at::kDouble).to(dtype);
+        at::Tensor grad = at::randn({m->num_out(), cout}, at::kDouble).to(dtype);
+        auto run = [&] {
+          at::Tensor f = feats.clone().requires_grad_(true);
+          at::Tensor w = weight.clone().requires_grad_(true);
+          at::Tensor out = limoe::ops::sparse_conv3d_mapped(f, w, *m);
+          out.backward(grad);
+          return std::make_tuple(out.detach(), f.grad(), w.grad());
+        };
+        const auto want = run();
+        for (const std::string& isa : limoe::ops::cpu::available_tile_isas()) {
+          INFO(dtype << " " << cin << "->" << cout << " K " << (k3 == 27 ? 3 : 2) << " " << isa
+                     << " vs default " << default_isa);
+          const auto got = limoe::test::with_tile_isa(isa, [&] {
+            CHECK(limoe::ops::cpu::tile_fma_isa() == isa);
+            return limoe::test::with_threads(2, run);
+          });
+          CHECK(limoe::test::bit_identical(std::get<0>(got), std::get<0>(want)));
+          CHECK(limoe::test::bit_identical(std::get<1>(got), std::get<1>(want)));
+          CHECK(limoe::test::bit_identical(std::get<2>(got), std::get<2>(want)));
+        }
+        CHECK(limoe::ops::cpu::tile_fma_isa() == default_isa);
+      }
+    }
+  }
+}
+
 TEST_CASE("sparse conv handles empty inputs", "[ops][sparse_conv]") {
   at::Tensor none = at::empty({0, 4}, at::kInt);
   auto [out, oc] = limoe::ops::sparse_conv3d(at::randn({0, 3}), none, at::randn({27, 3, 5}), 3,
