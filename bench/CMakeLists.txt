@@ -2,8 +2,15 @@
 # behind them go to docs/benchmarks.md.
 # limoe_bench_ops: kernel maps vs std::unordered_map, sparse conv vs dense torch::mm GFLOP/s, and
 # 1 -> 2 thread speed-up, on the real SemanticKITTI and nuScenes fixture scans.
+# limoe_bench_peak: the dense fp32 floors any bench can print against (peak_rate.h): torch::mm_out
+# and this CPU's real peak from our own AVX-512 tile GEMM.
+add_library(limoe_bench_peak STATIC peak_rate.cc)
+target_link_libraries(limoe_bench_peak PUBLIC torch limoe_ops)
+limoe_warnings(limoe_bench_peak)
+
 add_executable(limoe_bench_ops bench_ops.cc)
-target_link_libraries(limoe_bench_ops PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed)
+target_link_libraries(limoe_bench_ops PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed
+  limoe_bench_peak)
 target_compile_definitions(limoe_bench_ops PRIVATE LIMOE_FIXTURES_DIR="${LIMOE_FIXTURES_DIR}")
 limoe_warnings(limoe_bench_ops)
 

@@ -2,9 +2,13 @@
 // SemanticKITTI and nuScenes fixture scans: kernel-map build time (ours at 1 and 2 threads vs a
 // plain std::unordered_map build of the same map), sparse conv forward and forward+backward
 // GFLOP/s against dense torch::mm_out on the same shapes, and the 1 -> 2 thread speed-up.
+// Every sparse-conv figure is also given as a ratio to two dense floors measured at the start
+// (bench/peak_rate.h): torch::mm_out (OpenBLAS, AVX2-limited here by OPENBLAS_CORETYPE=Haswell)
+// and this CPU's real fp32 peak (our packed AVX-512 tile GEMM, 8192x256x256). LIMOE_ISA picks
+// the tile kernel of the convs (the peak always uses the widest).
 // Not a test: it never fails on time (it does fail if our map differs from the baseline's).
 //
-// Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128]
+// Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] [--skip-maps]
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
@@ -23,6 +27,7 @@
 #include <unordered_set>
 #include <vector>
 
+#include "bench/peak_rate.h"
 #include "ops/cpu/tile_gemm.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/kernel_map.h"
@@ -39,6 +44,12 @@ struct Options {
   int reps = 7;
   std::string fixtures = LIMOE_FIXTURES_DIR;
   std::vector<int64_t> channels = {32, 64, 128};
+  bool skip_maps = false;
+};
+
+// The two dense floors of the run (peak_rate.h), measured once at the start.
+struct Floors {
+  limoe::bench::DenseRate mm, peak;
 };
 
 // Reads a float32 scan of `fields` values per point (KITTI 4, nuScenes 5) and keeps x, y, z.
@@ -230,7 +241,8 @@ void bench_maps(const std::string& name, const at::Tensor& coords, const Options
   }
 }
 
-void bench_conv(const std::string& name, const at::Tensor& coords, const Options& opt) {
+void bench_conv(const std::string& name, const at::Tensor& coords, const Options& opt,
+                const Floors& fl) {
   const KernelMap map = limoe::ops::build_kernel_map(coords, 3, 1, 1, false, c10::nullopt);
   const int64_t pairs = map.in_index.numel();
   for (int64_t c : opt.channels) {
@@ -275,6 +287,18 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
     });
     set_blas_threads(2);
     at::set_num_threads(2);
+    const double f1t = flops / (cf * 1e6), fb1t = 3 * flops / (cfb * 1e6);
+    const double f2t = gf(flops, f2), fb2t = gf(3 * flops, fb2);
+    std::printf(
+        "conv %-24s K=3 C=%3ld vs floors, %s: 1T cpu-time fwd %6.1f = %4.2f x mm_out %5.1f, "
+        "%4.2f x peak %5.1f | fwd+bwd %6.1f = %4.2f x mm_out, %4.2f x peak | 2T wall fwd %6.1f "
+        "= %4.2f x mm_out %5.1f, %4.2f x peak %5.1f | fwd+bwd %6.1f = %4.2f x mm_out, %4.2f x "
+        "peak\n",
+        name.c_str(), c, limoe::ops::cpu::tile_fma_isa(), f1t, f1t / fl.mm.gflops_1t,
+        fl.mm.gflops_1t, f1t / fl.peak.gflops_1t, fl.peak.gflops_1t, fb1t,
+        fb1t / fl.mm.gflops_1t, fb1t / fl.peak.gflops_1t, f2t, f2t / fl.mm.gflops_2t,
+        fl.mm.gflops_2t, f2t / fl.peak.gflops_2t, fl.peak.gflops_2t, fb2t,
+        fb2t / fl.mm.gflops_2t, fb2t / fl.peak.gflops_2t);
     std::printf(
         "conv %-24s K=3 C=%3ld cpu-time 1T: fwd %6.1f GFLOP/s vs dense %6.1f (ratio %4.2f) | "
         "fwd+bwd %6.1f vs dense %6.1f (ratio %4.2f)\n",
@@ -312,8 +336,11 @@ Options parse(int argc, char** argv) {
         o.channels.push_back(std::stoll(v.substr(p, q - p)));
         p = q == std::string::npos ? v.size() : q + 1;
       }
+    } else if (a == "--skip-maps") {
+      o.skip_maps = true;
     } else if (a == "--help" || a == "-h") {
-      std::printf("usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128]\n");
+      std::printf("usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] "
+                  "[--skip-maps]\n");
       std::exit(0);
     } else {
       throw std::runtime_error("limoe_bench_ops: unknown argument " + a);
@@ -361,8 +388,17 @@ int main(int argc, char** argv) {
         {"kitti cyl 0.1/1deg/0.1", cylindrical(kitti)},
         {"nuscenes cubic 0.05", cubic(nusc, 0.05)},
     };
-    for (const auto& [name, coords] : sets) bench_maps(name, coords, opt);
-    for (const auto& [name, coords] : sets) bench_conv(name, coords, opt);
+    Floors fl;
+    fl.mm = limoe::bench::mm_out_rate();
+    fl.peak = limoe::bench::tile_gemm_rate();
+    at::set_num_threads(2);
+    std::printf("floors: %s %.1f GFLOP/s 2T wall, %.1f 1T cpu-time | real fp32 peak %s %.1f "
+                "GFLOP/s 2T wall, %.1f 1T cpu-time | convs run tile kernel %s\n",
+                fl.mm.what.c_str(), fl.mm.gflops_2t, fl.mm.gflops_1t, fl.peak.what.c_str(),
+                fl.peak.gflops_2t, fl.peak.gflops_1t, limoe::ops::cpu::tile_fma_isa());
+    if (!opt.skip_maps)
+      for (const auto& [name, coords] : sets) bench_maps(name, coords, opt);
+    for (const auto& [name, coords] : sets) bench_conv(name, coords, opt, fl);
     at::set_num_threads(2);
     // Closing summary: the 1 -> 2 thread speed-ups (best of alternating blocks), weakest first.
     auto all = speedups();
