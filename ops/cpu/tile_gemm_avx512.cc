@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <type_traits>
 
 #include "ops/cpu/tile_gemm.h"
 #include "ops/cpu/tile_gemm_impl.h"
@@ -48,9 +49,7 @@ struct Vec<double> {
 
 // Register tile of the packed form: MR rows x NV vectors (NV consecutive panels of packed B,
 // one 64-byte vector each), accumulators live for the whole kdim loop. 32 zmm registers: the
-// chosen tile (kRows x kVecs below) keeps MR * NV accumulators + NV B vectors + 1 broadcast.
-constexpr int kRows = 12;
-constexpr int kVecs = 2;
+// tile keeps MR * NV accumulators + NV B vectors + 1 broadcast.
 
 template <typename T, int MR, int NV, bool kUnitStep>
 inline void block(const T* const* a_rows, int64_t a_step, const T* panels, int64_t kdim,
@@ -101,50 +100,68 @@ inline void block_rows(int rows, const T* const* a_rows, int64_t a_step, const T
   }
 }
 
-template <typename T, int NV, bool kUnitStep>
+template <typename T, int TR, int NV, bool kUnitStep>
 void column_block(int64_t rows, const T* const* a_rows, int64_t a_step, const T* panels,
                   int64_t kdim, T* const* c_rows, int64_t j, int64_t width) {
   using V = Vec<T>;
   constexpr int W = V::kWidth;
   typename V::M m[NV];
   for (int v = 0; v < NV; ++v) m[v] = V::mask(std::clamp<int64_t>(width - v * W, 1, W));
-  for (int64_t r = 0; r < rows; r += kRows)
-    block_rows<T, kRows, NV, kUnitStep>(static_cast<int>(std::min<int64_t>(kRows, rows - r)),
+  for (int64_t r = 0; r < rows; r += TR)
+    block_rows<T, TR, NV, kUnitStep>(static_cast<int>(std::min<int64_t>(TR, rows - r)),
                                         a_rows + r, a_step, panels, kdim, c_rows + r, j, m);
 }
 
-// Column blocks of kVecs panels outermost: their panels (kdim x 64 bytes each, contiguous)
-// serve every row tile of the call from L1. The last block has 1..kVecs vectors, its last one
+// Column blocks of TV panels outermost: their panels (kdim x 64 bytes each, contiguous)
+// serve every row tile (TR rows) of the call from L1. The last block has 1..TV vectors, its last one
 // masked to the columns that exist.
-template <typename T, bool kUnitStep>
+template <typename T, int TR, int TV, bool kUnitStep>
 void gemm_rows(int64_t rows, const T* const* a_rows, int64_t a_step, const T* packed_b,
                int64_t kdim, T* const* c_rows, int64_t ncols) {
   constexpr int W = Vec<T>::kWidth;
-  for (int64_t j0 = 0; j0 < ncols; j0 += kVecs * W) {
+  for (int64_t j0 = 0; j0 < ncols; j0 += TV * W) {
     const T* panels = packed_b + (j0 / W) * W * kdim;
-    const int64_t width = std::min<int64_t>(kVecs * W, ncols - j0);
+    const int64_t width = std::min<int64_t>(TV * W, ncols - j0);
     const int64_t nv = (width + W - 1) / W;
-    if (nv == kVecs)
-      column_block<T, kVecs, kUnitStep>(rows, a_rows, a_step, panels, kdim, c_rows, j0, width);
-    else if constexpr (kVecs > 1)
-      column_block<T, 1, kUnitStep>(rows, a_rows, a_step, panels, kdim, c_rows, j0, width);
+    auto run = [&](auto nv_c) {
+      column_block<T, TR, decltype(nv_c)::value, kUnitStep>(rows, a_rows, a_step, panels,
+                                                               kdim, c_rows, j0, width);
+    };
+    if (nv == TV) {
+      run(std::integral_constant<int, TV>());
+    } else if (nv == 1) {
+      run(std::integral_constant<int, 1>());
+    } else if (nv == 2) {
+      if constexpr (TV > 2) run(std::integral_constant<int, 2>());
+    } else if (nv == 3) {
+      if constexpr (TV > 3) run(std::integral_constant<int, 3>());
+    }
   }
 }
+
+template <typename T, int MR, int NV>
+void tile_fma_shape(int64_t rows, const T* const* a_rows, int64_t a_step, const T* packed_b,
+                    int64_t kdim, T* const* c_rows, int64_t ncols) {
+  if (a_step == 1)
+    gemm_rows<T, MR, NV, true>(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+  else
+    gemm_rows<T, MR, NV, false>(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+}
+
+// The tile shapes, chosen by measurement on Zen 5 (limoe_bench_ops, docs/benchmarks.md "AVX-512
+// and BF16"): 12 rows x 2 vectors (32 floats) for both forms; 8x2, 10x2, 14x2, 6x4 and 8x3 were
+// no faster, and 6x4 / 8x3 waste vectors at C = 32.
+constexpr int kRows = 12, kVecs = 2;
+constexpr int kOuterRows = 12, kOuterVecs = 2;
 
 template <typename T>
 void tile_fma_512(int64_t rows, const T* const* a_rows, int64_t a_step, const T* packed_b,
                   int64_t kdim, T* const* c_rows, int64_t ncols) {
-  static_assert(kVecs == 1 || kVecs == 2, "the tail block below handles one leftover vector");
-  if (a_step == 1)
-    gemm_rows<T, true>(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
-  else
-    gemm_rows<T, false>(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+  tile_fma_shape<T, kRows, kVecs>(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
 }
 
 // Outer-product form: MR rows (a_ptrs[p][r0 .. r0+MR)) x NV vectors (b_ptrs[p][j ..]). kTail:
 // the last vector is masked (B rows are not padded, so the load must not read past them).
-constexpr int kOuterRows = 12;
-constexpr int kOuterVecs = 2;
 
 template <typename T, int MR, int NV, bool kTail>
 inline void outer_block(int64_t r0, int64_t j, int64_t kdim, const T* const* a_ptrs,
@@ -190,33 +207,47 @@ inline void outer_rows(int rows, int64_t r0, int64_t j, int64_t kdim, const T* c
   }
 }
 
-template <typename T, int NV, bool kTail>
+template <typename T, int TR, int NV, bool kTail>
 void outer_columns(int64_t rows, int64_t j, int64_t width, int64_t kdim, const T* const* a_ptrs,
                    const T* const* b_ptrs, T* const* c_rows) {
   using V = Vec<T>;
   constexpr int W = V::kWidth;
   typename V::M m[NV];
   for (int v = 0; v < NV; ++v) m[v] = V::mask(std::clamp<int64_t>(width - v * W, 1, W));
-  for (int64_t r = 0; r < rows; r += kOuterRows)
-    outer_rows<T, kOuterRows, NV, kTail>(static_cast<int>(std::min<int64_t>(kOuterRows, rows - r)),
+  for (int64_t r = 0; r < rows; r += TR)
+    outer_rows<T, TR, NV, kTail>(static_cast<int>(std::min<int64_t>(TR, rows - r)),
                                          r, j, kdim, a_ptrs, b_ptrs, c_rows, m);
+}
+
+template <typename T, int MR, int NV>
+void outer_shape(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
+                 const T* const* b_ptrs, T* const* c_rows) {
+  constexpr int W = Vec<T>::kWidth;
+  int64_t j = 0;
+  for (; j + NV * W <= ncols; j += NV * W)
+    outer_columns<T, MR, NV, false>(rows, j, NV * W, kdim, a_ptrs, b_ptrs, c_rows);
+  const int64_t rest = ncols - j;
+  if (rest == 0) return;
+  const int64_t nv = (rest + W - 1) / W;
+  const bool tail = rest % W != 0;
+  auto run = [&](auto nv_c, auto tail_c) {
+    outer_columns<T, MR, decltype(nv_c)::value, decltype(tail_c)::value>(rows, j, rest, kdim,
+                                                                          a_ptrs, b_ptrs, c_rows);
+  };
+  using F = std::false_type;
+  using Tr = std::true_type;
+  switch (nv) {
+    case 1: tail ? run(std::integral_constant<int, 1>(), Tr()) : run(std::integral_constant<int, 1>(), F()); break;
+    case 2: tail ? run(std::integral_constant<int, 2>(), Tr()) : run(std::integral_constant<int, 2>(), F()); break;
+    case 3: tail ? run(std::integral_constant<int, 3>(), Tr()) : run(std::integral_constant<int, 3>(), F()); break;
+    default: break;
+  }
 }
 
 template <typename T>
 void outer_all(int64_t rows, int64_t ncols, int64_t kdim, const T* const* a_ptrs,
                const T* const* b_ptrs, T* const* c_rows) {
-  static_assert(kOuterVecs == 2, "the column split below assumes two-vector blocks");
-  constexpr int W = Vec<T>::kWidth;
-  int64_t j = 0;
-  for (; j + 2 * W <= ncols; j += 2 * W)
-    outer_columns<T, 2, false>(rows, j, 2 * W, kdim, a_ptrs, b_ptrs, c_rows);
-  const int64_t rest = ncols - j;
-  if (rest > W)
-    outer_columns<T, 2, true>(rows, j, rest, kdim, a_ptrs, b_ptrs, c_rows);
-  else if (rest == W)
-    outer_columns<T, 1, false>(rows, j, rest, kdim, a_ptrs, b_ptrs, c_rows);
-  else if (rest > 0)
-    outer_columns<T, 1, true>(rows, j, rest, kdim, a_ptrs, b_ptrs, c_rows);
+  outer_shape<T, kOuterRows, kOuterVecs>(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
 }
 
 }  // namespace
