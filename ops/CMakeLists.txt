@@ -21,6 +21,7 @@ add_library(limoe_ops SHARED
   cpu/tile_gemm.cc
   cpu/tile_gemm_avx2.cc
   cpu/tile_gemm_avx512.cc
+  cpu/tile_gemm_bf16.cc
   cpu/voxelize_kernel.cc
   cpu/range_project_kernel.cc
   cpu/scatter_reduce_kernel.cc
@@ -38,6 +39,8 @@ add_library(limoe_ops SHARED
 set_source_files_properties(cpu/tile_gemm_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(cpu/tile_gemm_avx512.cc PROPERTIES COMPILE_OPTIONS
   "-mavx512f;-mavx512bw;-mavx512vl")
+set_source_files_properties(cpu/tile_gemm_bf16.cc PROPERTIES COMPILE_OPTIONS
+  "-mavx512f;-mavx512bw;-mavx512vl;-mavx512bf16")
 target_include_directories(limoe_ops PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)

@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <numeric>
 
+#include "ops/cpu/tile_gemm.h"
+
 namespace limoe::ops {
 
 TORCH_LIBRARY_FRAGMENT(limoe, m) {
@@ -125,5 +127,7 @@ at::Tensor sparse_conv3d_mapped(const at::Tensor& feats, const at::Tensor& weigh
   return sparse_conv3d_mapped(feats, weight, map.in_index, map.out_index, map.offset_counts,
                               map.num_out());
 }
+
+bool cpu_has_bf16() { return cpu::cpu_has_bf16(); }
 
 }  // namespace limoe::ops

@@ -49,15 +49,22 @@ KernelMap build_kernel_map(const at::Tensor& coords, int64_t kernel, int64_t str
 // s = 2 it equals build_kernel_map(coarse, 2, 2, 1, true, fine).
 KernelMap reverse(const KernelMap& down_map, int64_t num_in);
 
-// feats [N, Cin] float32|float64; weight [K^3, Cin, Cout] same dtype; in_index/out_index [P]
-// int32|int64, offset_counts [K^3] int64 as in KernelMap (pairs of an offset need not be sorted;
-// sorted ones take the fast path). Returns [num_out, Cout]: out[o] = sum over pairs (i -> o) of
-// offset k of feats[i] W[k]. Differentiable in feats and weight. Bit-identical for any thread
-// count.
+// feats [N, Cin] float32|float64|bfloat16; weight [K^3, Cin, Cout] same dtype; in_index/out_index
+// [P] int32|int64, offset_counts [K^3] int64 as in KernelMap (pairs of an offset need not be
+// sorted; sorted ones take the fast path). Returns [num_out, Cout]: out[o] = sum over pairs
+// (i -> o) of offset k of feats[i] W[k]. Differentiable in feats and weight (float32/float64).
+// bfloat16 is for inference: no autograd (an error if feats or weight require grad while grad
+// mode is on); the products are summed in fp32 over all offsets and pairs (AVX512_BF16
+// vdpbf16ps, else a scalar fallback) and the result is returned as bfloat16, rounded once to
+// nearest even. Bit-identical for any thread count.
 at::Tensor sparse_conv3d_mapped(const at::Tensor& feats, const at::Tensor& weight,
                                 const at::Tensor& in_index, const at::Tensor& out_index,
                                 const at::Tensor& offset_counts, int64_t num_out);
 at::Tensor sparse_conv3d_mapped(const at::Tensor& feats, const at::Tensor& weight,
                                 const KernelMap& map);
+
+// Whether this CPU has AVX512_BF16: without it bfloat16 sparse convs run a slow scalar loop, so a
+// caller offering `--precision bf16` should refuse it with a clear message when this is false.
+bool cpu_has_bf16();
 
 }  // namespace limoe::ops

@@ -43,6 +43,10 @@ class SparseConvMappedFunction : public torch::autograd::Function<SparseConvMapp
 at::Tensor sparse_conv3d_mapped_autograd(const at::Tensor& feats, const at::Tensor& weight,
                                          const at::Tensor& in_index, const at::Tensor& out_index,
                                          const at::Tensor& offset_counts, int64_t num_out) {
+  if (feats.scalar_type() == at::kBFloat16 || weight.scalar_type() == at::kBFloat16)
+    TORCH_CHECK(!at::GradMode::is_enabled() || (!feats.requires_grad() && !weight.requires_grad()),
+                "limoe::sparse_conv3d_mapped: bfloat16 is inference only (no gradients); run it "
+                "under torch::NoGradGuard or with feats and weight that do not require grad");
   return SparseConvMappedFunction::apply(feats, weight, in_index, out_index, offset_counts,
                                          num_out);
 }

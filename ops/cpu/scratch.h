@@ -16,6 +16,7 @@ enum class ScratchSlot : int {
   kHashOutput,       // kernel map: de-duplication of down-sampled coordinates
   kPackedWeight,     // sparse conv: packed weight panels
   kGradPartial,      // sparse conv backward: per-chunk weight-gradient partials
+  kBlockAccum,       // sparse conv bf16 forward: fp32 accumulators of one block of outputs
   kCount
 };
 

@@ -4,7 +4,8 @@
 // (offset ascending, pair ascending), so results are bit-identical for any thread count and no
 // atomics are needed. Weight gradients go per fixed output superblock into private partials
 // that are added in superblock order. No BLAS call runs inside a parallel region (the
-// OpenBLAS-vs-OpenMP oversubscription trap of TOOLCHAIN.md §8).
+// OpenBLAS-vs-OpenMP oversubscription trap of TOOLCHAIN.md §8). bfloat16 feats and weight take an
+// inference-only forward (tile_dot_bf16, fp32 accumulation, bf16 result).
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>
@@ -25,7 +26,9 @@ namespace limoe::ops::cpu {
 namespace {
 
 constexpr const char* kOp = "limoe::sparse_conv3d_mapped";
-constexpr int64_t kGroupRows = 24;        // pairs per tile_fma call (4 register tiles)
+// Pairs per tile_fma call: 4 AVX2 tiles (6 rows) or 2 AVX-512 tiles (12 rows); 36 and 48 were
+// no faster with AVX-512.
+constexpr int64_t kGroupRows = 24;
 constexpr int64_t kBlockBytes = 256 << 10;  // destination block kept in L2 across offsets
 
 // Pairs as int32 lists with offset segments, sorted by the destination within each segment.
@@ -203,6 +206,54 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
   });
 }
 
+// The bf16 forward (inference): as gather_gemm_scatter, with bf16 rows, B_k packed in bf16 pairs
+// (pack_b_bf16) and tile_dot_bf16. Each block accumulates in fp32 in the thread's scratch (it
+// stays in L2 across the offsets) and is rounded to bf16 (nearest even) once, at the end.
+void gather_dot_scatter_bf16(const uint16_t* src, int64_t src_cols, c10::BFloat16* dst,
+                             int64_t dst_rows, int64_t dst_cols, const uint16_t* packed,
+                             int64_t panel_size, const Pairs& pr) {
+  const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
+  int64_t block = std::max<int64_t>(16, kBlockBytes / std::max<int64_t>(1, dst_cols * 4));
+  block = std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
+  const int64_t blocks = (dst_rows + block - 1) / block;
+  const int64_t src_bytes = src_cols * 2;
+  detail::parallel_items(blocks, [&](int64_t b) {
+    const uint16_t* a_rows[kGroupRows];
+    float* c_rows[kGroupRows];
+    const int32_t lo = static_cast<int32_t>(b * block);
+    const int32_t hi = static_cast<int32_t>(std::min(dst_rows, (b + 1) * block));
+    float* acc = detail::scratch<float>(detail::ScratchSlot::kBlockAccum, block * dst_cols);
+    std::fill(acc, acc + (hi - lo) * dst_cols, 0.0f);
+    for (int64_t k = 0; k < k3; ++k) {
+      const int32_t* seg_begin = pr.dst + pr.start[k];
+      const int32_t* seg_end = pr.dst + pr.start[k + 1];
+      if (seg_begin == seg_end) continue;
+      const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
+      const int32_t* last = std::lower_bound(first, seg_end, hi);
+      const uint16_t* panel = packed + k * panel_size;
+      int64_t rows = 0;
+      for (const int32_t* q = first; q < last; ++q) {
+        const int64_t p = q - pr.dst;
+        if (q + kGroupRows < last) {
+          const char* sa = reinterpret_cast<const char*>(
+              src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
+          for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
+        }
+        if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
+          tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols);
+          rows = 0;
+        }
+        a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
+        c_rows[rows] = acc + static_cast<int64_t>(*q - lo) * dst_cols;
+        ++rows;
+      }
+      if (rows > 0) tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols);
+    }
+    c10::BFloat16* out = dst + static_cast<int64_t>(lo) * dst_cols;
+    for (int64_t e = 0; e < (hi - lo) * dst_cols; ++e) out[e] = c10::BFloat16(acc[e]);
+  });
+}
+
 // Packs W[k] (k < k3, each [rows, cols] row-major) or its transpose for tile_fma.
 template <typename T>
 const T* pack_weights(const T* w, int64_t k3, int64_t rows, int64_t cols, bool transpose,
@@ -294,7 +345,10 @@ void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, int64
 void check_conv_args(const at::Tensor& feats, const at::Tensor& weight,
                      const at::Tensor& offset_counts, int64_t num_out) {
   detail::check_shape(feats, kOp, "feats", {-1, -1});
-  detail::check_floating(feats, kOp, "feats");
+  const auto dt = feats.scalar_type();
+  TORCH_CHECK(dt == at::kFloat || dt == at::kDouble || dt == at::kBFloat16, kOp,
+              ": feats must be float32 or float64 (or bfloat16, inference only), got ",
+              detail::describe(feats));
   detail::check_shape(weight, kOp, "weight", {-1, feats.size(1), -1});
   TORCH_CHECK(weight.scalar_type() == feats.scalar_type(), kOp, ": weight dtype ",
               weight.scalar_type(), " differs from feats dtype ", feats.scalar_type());
@@ -317,6 +371,17 @@ at::Tensor sparse_conv3d_mapped_cpu(const at::Tensor& feats, const at::Tensor& w
   if (pr.start[k3] == 0 || cin == 0 || cout == 0) return at::zeros({num_out, cout}, feats.options());
   at::Tensor out = at::empty({num_out, cout}, feats.options());
   const at::Tensor f = feats.contiguous(), w = weight.contiguous();
+  if (f.scalar_type() == at::kBFloat16) {
+    const int64_t panel = packed_b_bf16_size(cin, cout);
+    uint16_t* packed =
+        detail::scratch<uint16_t>(detail::ScratchSlot::kPackedWeight, k3 * panel);
+    const uint16_t* wp = reinterpret_cast<const uint16_t*>(w.data_ptr<c10::BFloat16>());
+    for (int64_t k = 0; k < k3; ++k)
+      pack_b_bf16(wp + k * cin * cout, cout, cin, cout, packed + k * panel);
+    gather_dot_scatter_bf16(reinterpret_cast<const uint16_t*>(f.data_ptr<c10::BFloat16>()), cin,
+                            out.data_ptr<c10::BFloat16>(), num_out, cout, packed, panel, pr);
+    return out;
+  }
   AT_DISPATCH_FLOATING_TYPES(f.scalar_type(), "sparse_conv3d_mapped", [&] {
     int64_t panel = 0;
     const scalar_t* packed = pack_weights(w.data_ptr<scalar_t>(), k3, cin, cout, false, panel);
@@ -332,6 +397,8 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
     bool need_feats, bool need_weight) {
   const int64_t n = feats.size(0), cin = feats.size(1), cout = weight.size(2);
   const int64_t k3 = weight.size(0), num_out = grad_out.size(0);
+  TORCH_CHECK(feats.scalar_type() != at::kBFloat16, kOp,
+              ": bfloat16 is inference only, there is no backward");
   (void)tile_fma_isa();  // an invalid LIMOE_ISA throws here, outside any parallel region
   TORCH_CHECK(grad_out.dim() == 2 && grad_out.size(1) == cout, kOp,
               ": grad_out must be [num_out, Cout], got ", detail::describe(grad_out));

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 
 #include "ops/cpu/tile_gemm_impl.h"
@@ -27,6 +28,34 @@ void tile_fma_scalar(int64_t rows, const T* const* a_rows, int64_t a_step, const
       T acc = c[j];
       for (int64_t p = 0; p < kdim; ++p) acc = std::fma(a[p * a_step], b[p * P], acc);
       c[j] = acc;
+    }
+  }
+}
+
+inline float bf16_to_float(uint16_t h) {
+  const uint32_t u = static_cast<uint32_t>(h) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
+// The scalar form of vdpbf16ps (tile_gemm.h): per pair, the odd product then the even one, each
+// exact in fp32 and added with one rounding.
+void tile_dot_bf16_scalar(int64_t rows, const uint16_t* const* a_rows, const uint16_t* packed_b,
+                          int64_t kdim, float* const* c_rows, int64_t ncols) {
+  const int64_t kq = (kdim + 1) / 2;
+  for (int64_t r = 0; r < rows; ++r) {
+    const uint16_t* a = a_rows[r];
+    for (int64_t j = 0; j < ncols; ++j) {
+      const uint16_t* b = packed_b + (j / kPanelBf16) * 2 * kPanelBf16 * kq + 2 * (j % kPanelBf16);
+      float acc = c_rows[r][j];
+      for (int64_t q = 0; q < kq; ++q, b += 2 * kPanelBf16) {
+        const float a0 = bf16_to_float(a[2 * q]);
+        const float a1 = 2 * q + 1 < kdim ? bf16_to_float(a[2 * q + 1]) : 0.0f;
+        acc = std::fma(a1, bf16_to_float(b[1]), acc);
+        acc = std::fma(a0, bf16_to_float(b[0]), acc);
+      }
+      c_rows[r][j] = acc;
     }
   }
 }
@@ -172,6 +201,40 @@ void tile_fma(int64_t rows, const float* const* a_rows, int64_t a_step, const fl
 void tile_fma(int64_t rows, const double* const* a_rows, int64_t a_step, const double* packed_b,
               int64_t kdim, double* const* c_rows, int64_t ncols) {
   tile_fma_any(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+}
+
+void pack_b_bf16(const uint16_t* b, int64_t ldb, int64_t kdim, int64_t ncols, uint16_t* packed) {
+  const int64_t kq = (kdim + 1) / 2;
+  for (int64_t j0 = 0; j0 < ncols; j0 += kPanelBf16) {
+    const int64_t w = std::min(kPanelBf16, ncols - j0);
+    for (int64_t q = 0; q < kq; ++q) {
+      uint16_t* dst = packed + q * 2 * kPanelBf16;
+      for (int64_t j = 0; j < kPanelBf16; ++j)
+        for (int64_t h = 0; h < 2; ++h) {
+          const int64_t p = 2 * q + h;
+          dst[2 * j + h] = j < w && p < kdim ? b[p * ldb + j0 + j] : uint16_t(0);
+        }
+    }
+    packed += 2 * kPanelBf16 * kq;
+  }
+}
+
+bool cpu_has_bf16() {
+  static const bool has = cpu_supports(kAvx512) && __builtin_cpu_supports("avx512bf16");
+  return has;
+}
+
+const char* tile_dot_bf16_isa() {
+  return cpu_has_bf16() && active_isa() == kAvx512 ? "avx512bf16" : "scalar";
+}
+
+void tile_dot_bf16(int64_t rows, const uint16_t* const* a_rows, const uint16_t* packed_b,
+                   int64_t kdim, float* const* c_rows, int64_t ncols) {
+  if (rows <= 0 || ncols <= 0) return;
+  if (cpu_has_bf16() && active_isa() == kAvx512)
+    detail::tile_dot_bf16_avx512(rows, a_rows, packed_b, kdim, c_rows, ncols);
+  else
+    tile_dot_bf16_scalar(rows, a_rows, packed_b, kdim, c_rows, ncols);
 }
 
 const char* tile_fma_isa() { return kIsaNames[active_isa()]; }

@@ -50,6 +50,37 @@ void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const float* cons
 void tile_fma_outer(int64_t rows, int64_t ncols, int64_t kdim, const double* const* a_ptrs,
                     const double* const* b_ptrs, double* const* c_rows);
 
+// ---- BF16 (inference only) ----
+// bf16 values are passed as their raw 16 bits (uint16_t, the upper half of the fp32 pattern;
+// c10::BFloat16's storage). B for tile_dot_bf16 is packed in panels of kPanelBf16 columns; row q
+// of a panel holds the pairs (B(2q, j), B(2q+1, j)) of its 16 columns, 64 bytes, which is the
+// operand layout of vdpbf16ps; zero padding after the last column and, for odd kdim, in the
+// second half of the last pair row.
+constexpr int64_t kPanelBf16 = 16;
+
+constexpr int64_t packed_b_bf16_size(int64_t kdim, int64_t ncols) {
+  return (ncols + kPanelBf16 - 1) / kPanelBf16 * kPanelBf16 * 2 * ((kdim + 1) / 2);
+}
+
+// Packs B(p, j) = b[p * ldb + j] (p < kdim, j < ncols) into `packed` (packed_b_bf16_size values).
+void pack_b_bf16(const uint16_t* b, int64_t ldb, int64_t kdim, int64_t ncols, uint16_t* packed);
+
+// For r < rows, j < ncols, fp32 C(r, j) = c_rows[r][j] and bf16 A(r, p) = a_rows[r][p]
+// (contiguous rows): for each pair q = 0, 1, ... of p = (2q, 2q+1) in this order
+//   C(r, j) += A(r, 2q+1) B(2q+1, j);  C(r, j) += A(r, 2q) B(2q, j)
+// with the products of bf16 values exact in fp32 and each add rounded (vdpbf16ps; its
+// denormal handling may differ from the scalar fallback's, so the two agree to rounding, not
+// bit for bit). Bit-identical for any split of the rows. C rows must not alias each other.
+void tile_dot_bf16(int64_t rows, const uint16_t* const* a_rows, const uint16_t* packed_b,
+                   int64_t kdim, float* const* c_rows, int64_t ncols);
+
+// Whether this CPU has AVX512_BF16 (with AVX-512 F/BW/VL): callers can refuse bf16 inference
+// with a clear message instead of running the slow scalar fallback.
+bool cpu_has_bf16();
+// The kernel tile_dot_bf16 uses now: "avx512bf16" (the CPU has it and the tile ISA in use is
+// avx512) or "scalar".
+const char* tile_dot_bf16_isa();
+
 // Instruction sets of the tile kernels (tile_fma, tile_fma_outer): "scalar", "avx2" (AVX2 +
 // FMA, 6 x 16 float tiles) and "avx512" (AVX-512 F/BW/VL, 12 x 32 float tiles). All three compute
 // the same FMA chains, so their results are bit-identical. The default is the widest one the CPU

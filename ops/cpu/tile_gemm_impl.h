@@ -27,4 +27,9 @@ void tile_fma_outer_avx512(int64_t rows, int64_t ncols, int64_t kdim,
                            const double* const* a_ptrs, const double* const* b_ptrs,
                            double* const* c_rows);
 
+// tile_dot_bf16 with vdpbf16ps (tile_gemm_bf16.cc, AVX512_BF16).
+void tile_dot_bf16_avx512(int64_t rows, const uint16_t* const* a_rows,
+                          const uint16_t* packed_b, int64_t kdim, float* const* c_rows,
+                          int64_t ncols);
+
 }  // namespace limoe::ops::cpu::detail

@@ -316,6 +316,63 @@ TEST_CASE("sparse conv forward and backward are bit-identical under every tile I
   }
 }
 
+TEST_CASE("bf16 sparse conv: fp32 accumulation within bf16 rounding, deterministic, no autograd",
+          "[ops][sparse_conv][bf16]") {
+  at::Tensor fine = random_coords(3000, 2, 12, 12);
+  KernelMap sub = limoe::ops::build_kernel_map(fine, 3, 1, 1, false, c10::nullopt);
+  KernelMap down = limoe::ops::build_kernel_map(fine, 2, 2, 1, false, c10::nullopt);
+  std::vector<std::string> isas = {"scalar"};
+  if (limoe::ops::cpu_has_bf16()) isas.push_back("avx512");
+  for (auto [cin, cout] : {std::pair<int64_t, int64_t>{20, 24}, {64, 64}, {33, 70}}) {
+    for (const KernelMap* m : {&sub, &down}) {
+      const int64_t k3 = m->offset_counts.numel();
+      // bf16 inputs, and the fp32 reference on exactly the same (rounded) values, in double.
+      at::Tensor feats = at::randn({m->in_coords.size(0), cin}).to(at::kBFloat16);
+      at::Tensor weight = (at::randn({k3, cin, cout}) / std::sqrt(double(cin))).to(at::kBFloat16);
+      at::Tensor ref = limoe::ops::sparse_conv3d_mapped(feats.to(at::kDouble),
+                                                        weight.to(at::kDouble), *m);
+      at::Tensor scale = limoe::ops::sparse_conv3d_mapped(feats.to(at::kDouble).abs(),
+                                                          weight.to(at::kDouble).abs(), *m);
+      std::vector<at::Tensor> outs;
+      for (const std::string& isa : isas) {
+        INFO(cin << "->" << cout << " K " << (k3 == 27 ? 3 : 2) << " tile ISA " << isa);
+        at::Tensor out = limoe::test::with_tile_isa(isa, [&] {
+          at::Tensor one = limoe::test::with_threads(
+              1, [&] { return limoe::ops::sparse_conv3d_mapped(feats, weight, *m); });
+          at::Tensor two = limoe::test::with_threads(
+              2, [&] { return limoe::ops::sparse_conv3d_mapped(feats, weight, *m); });
+          CHECK(limoe::test::bit_identical(one, two));
+          return two;
+        });
+        REQUIRE(out.scalar_type() == at::kBFloat16);
+        REQUIRE(out.sizes() == ref.sizes());
+        // One rounding to bf16 (half an ulp: 2^-8 relative) plus fp32 accumulation error.
+        at::Tensor err = (out.to(at::kDouble) - ref).abs();
+        at::Tensor bound = ref.abs() * std::ldexp(1.0, -8) + scale * 1e-5 + 1e-30;
+        CHECK((err <= bound).all().item<bool>());
+        outs.push_back(out);
+      }
+      // The kernels differ at most by the fp32 accumulation (denormals, pair order): within one
+      // bf16 ulp of each other.
+      for (size_t i = 1; i < outs.size(); ++i) {
+        at::Tensor d = (outs[i].to(at::kDouble) - outs[0].to(at::kDouble)).abs();
+        CHECK((d <= ref.abs() * std::ldexp(1.0, -7) + scale * 1e-5 + 1e-30).all().item<bool>());
+      }
+    }
+  }
+  // Inference only: with grad required it refuses; under NoGradGuard it runs.
+  at::Tensor f = at::randn({sub.in_coords.size(0), 8}).to(at::kBFloat16).requires_grad_(true);
+  at::Tensor w = at::randn({27, 8, 8}).to(at::kBFloat16);
+  LIMOE_REQUIRE_THROWS_WITH_ALL(limoe::ops::sparse_conv3d_mapped(f, w, sub), "bfloat16",
+                                "inference only");
+  {
+    at::NoGradGuard no_grad;
+    CHECK(limoe::ops::sparse_conv3d_mapped(f, w, sub).scalar_type() == at::kBFloat16);
+  }
+  LIMOE_REQUIRE_THROWS_WITH_ALL(limoe::ops::sparse_conv3d_mapped(f.detach(), w.to(at::kFloat), sub),
+                                "weight dtype");
+}
+
 TEST_CASE("sparse conv handles empty inputs", "[ops][sparse_conv]") {
   at::Tensor none = at::empty({0, 4}, at::kInt);
   auto [out, oc] = limoe::ops::sparse_conv3d(at::randn({0, 3}), none, at::randn({27, 3, 5}), 3,

@@ -243,3 +243,78 @@ TEST_CASE("tile ISA switch: LIMOE_ISA values, set_tile_isa and its errors", "[op
   }
   CHECK(cpu::tile_fma_isa() == start);
 }
+
+namespace {
+
+uint16_t to_bf16(float f) {  // round to nearest even (finite inputs)
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  u += 0x7fffu + ((u >> 16) & 1u);
+  return static_cast<uint16_t>(u >> 16);
+}
+double from_bf16(uint16_t h) {
+  const uint32_t u = static_cast<uint32_t>(h) << 16;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
+}  // namespace
+
+TEST_CASE("tile_dot_bf16: both kernels within fp32 rounding of an exact reference, row-split "
+          "invariant", "[ops][tile_gemm][bf16]") {
+  // "avx512bf16" runs when the CPU has it and the tile ISA is avx512; scalar otherwise.
+  std::vector<std::string> isas = {"scalar"};
+  if (cpu::cpu_has_bf16()) isas.push_back("avx512");
+  __builtin_cpu_init();
+  CHECK(cpu::cpu_has_bf16() == (__builtin_cpu_supports("avx512bf16") &&
+                                __builtin_cpu_supports("avx512f") &&
+                                __builtin_cpu_supports("avx512bw") &&
+                                __builtin_cpu_supports("avx512vl")));
+  const double eps = std::numeric_limits<float>::epsilon();
+  uint32_t seed = 77;
+  for (int64_t rows : {1, 7, 12, 13, 30})
+    for (int64_t ncols : {1, 15, 16, 17, 32, 33, 64, 70})
+      for (int64_t kdim : {1, 2, 3, 16, 63, 64, 301}) {
+        seed += 3;
+        std::vector<uint16_t> a, b;
+        for (float x : random_values<float>((rows + 2) * kdim, seed)) a.push_back(to_bf16(x));
+        for (float x : random_values<float>(kdim * ncols, seed + 1)) b.push_back(to_bf16(x));
+        const std::vector<float> c0 = random_values<float>(rows * ncols, seed + 2);
+        std::vector<uint16_t> packed(cpu::packed_b_bf16_size(kdim, ncols), 0xffff);
+        cpu::pack_b_bf16(b.data(), ncols, kdim, ncols, packed.data());
+        std::vector<const uint16_t*> ar(rows);
+        for (int64_t r = 0; r < rows; ++r) ar[r] = a.data() + ((r * 5) % (rows + 2)) * kdim;
+        for (const auto& isa : isas) {
+          IsaScope scope(isa);
+          INFO("bf16 " << cpu::tile_dot_bf16_isa() << " rows " << rows << " ncols " << ncols
+                       << " kdim " << kdim);
+          if (isa == "avx512") CHECK(std::string(cpu::tile_dot_bf16_isa()) == "avx512bf16");
+          auto run = [&](int64_t split) {
+            std::vector<float> c = c0;
+            std::vector<float*> cr(rows);
+            for (int64_t r = 0; r < rows; ++r) cr[r] = c.data() + r * ncols;
+            for (int64_t r0 = 0; r0 < rows; r0 += split)
+              cpu::tile_dot_bf16(std::min(split, rows - r0), ar.data() + r0, packed.data(), kdim,
+                                 cr.data() + r0, ncols);
+            return c;
+          };
+          const std::vector<float> c = run(rows);
+          CHECK(same_bits(c, run(5)));  // any split of the rows (threads) gives the same bits
+          double worst = 0;
+          for (int64_t r = 0; r < rows; ++r)
+            for (int64_t j = 0; j < ncols; ++j) {
+              long double exact = c0[r * ncols + j], scale = std::fabs(exact);
+              for (int64_t p = 0; p < kdim; ++p) {
+                const long double t =
+                    static_cast<long double>(from_bf16(ar[r][p])) * from_bf16(b[p * ncols + j]);
+                exact += t;
+                scale += std::fabs(t);
+              }
+              worst = std::max(worst, static_cast<double>(
+                                          std::fabs(c[r * ncols + j] - exact) / scale));
+            }
+          CHECK(worst <= (kdim + 1) * eps);
+        }
+      }
+}
