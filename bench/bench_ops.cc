@@ -304,6 +304,25 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
         "fwd+bwd %6.1f vs dense %6.1f (ratio %4.2f)\n",
         name.c_str(), c, flops / (cf * 1e6), flops / (cmm * 1e6), cmm / cf,
         3 * flops / (cfb * 1e6), 3 * flops / (cmm3 * 1e6), cmm3 / cfb);
+    // bf16 inference forward (only with the AVX512_BF16 kernel: the scalar fallback is slow).
+    if (std::string(limoe::ops::cpu::tile_dot_bf16_isa()) == "avx512bf16") {
+      const at::Tensor fh = feats.to(at::kBFloat16), wh = weight.to(at::kBFloat16);
+      auto fwd16 = [&] {
+        at::NoGradGuard no_grad;
+        (void)limoe::ops::sparse_conv3d_mapped(fh, wh, map);
+      };
+      const ThreadPair hp = time_1_vs_2_threads(opt.reps, fwd16);
+      const double ch = with_threads(1, [&] { return cpu_best_ms(opt.reps, fwd16); });
+      at::set_num_threads(2);
+      const double h1 = flops / (ch * 1e6), h2 = gf(flops, hp.two);
+      std::printf(
+          "conv %-24s K=3 C=%3ld bf16 fwd (avx512bf16): 1T cpu-time %6.1f GFLOP/s = %4.2f x "
+          "mm_out, %4.2f x fp32 peak, %4.2f x our fp32 fwd | 2T wall %7.2f ms %6.1f = %4.2f x "
+          "mm_out, %4.2f x fp32 peak, %4.2f x our fp32 fwd | 1->2T %4.2fx\n",
+          name.c_str(), c, h1, h1 / fl.mm.gflops_1t, h1 / fl.peak.gflops_1t, h1 / f1t,
+          hp.two.median_ms, h2, h2 / fl.mm.gflops_2t, h2 / fl.peak.gflops_2t, h2 / f2t,
+          hp.speedup());
+    }
     std::printf(
         "conv %-24s K=3 C=%3ld pairs %8ld | fwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense mm "
         "%6.1f GFLOP/s | ratio %4.2f | fwd+bwd %7.2f ms %6.1f GFLOP/s (1T %6.1f) | dense %6.1f "
