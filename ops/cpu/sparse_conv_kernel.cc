@@ -249,8 +249,8 @@ void gather_dot_scatter_bf16(const uint16_t* src, int64_t src_cols, c10::BFloat1
       }
       if (rows > 0) tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols);
     }
-    c10::BFloat16* out = dst + static_cast<int64_t>(lo) * dst_cols;
-    for (int64_t e = 0; e < (hi - lo) * dst_cols; ++e) out[e] = c10::BFloat16(acc[e]);
+    round_to_bf16(acc, reinterpret_cast<uint16_t*>(dst + static_cast<int64_t>(lo) * dst_cols),
+                  (hi - lo) * dst_cols);
   });
 }
 

@@ -237,6 +237,23 @@ void tile_dot_bf16(int64_t rows, const uint16_t* const* a_rows, const uint16_t* 
     tile_dot_bf16_scalar(rows, a_rows, packed_b, kdim, c_rows, ncols);
 }
 
+void round_to_bf16(const float* src, uint16_t* dst, int64_t n) {
+  if (cpu_has_bf16() && active_isa() == kAvx512) {
+    detail::round_to_bf16_avx512(src, dst, n);
+    return;
+  }
+  for (int64_t i = 0; i < n; ++i) {
+    uint32_t u;
+    std::memcpy(&u, src + i, 4);
+    if ((u & 0x7fffffffu) > 0x7f800000u) {
+      dst[i] = static_cast<uint16_t>((u >> 16) | 0x0040u);  // quiet NaN, sign kept
+      continue;
+    }
+    u += 0x7fffu + ((u >> 16) & 1u);
+    dst[i] = static_cast<uint16_t>(u >> 16);
+  }
+}
+
 const char* tile_fma_isa() { return kIsaNames[active_isa()]; }
 
 std::string set_tile_isa(const std::string& isa) {

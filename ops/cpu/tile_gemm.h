@@ -1,6 +1,7 @@
 // The register-tile GEMM under sparse convolution: C rows += A rows x B where rows of A and C are
 // reached through pointers, so the gather and the scatter happen inside the GEMM. Not for: dense
-// matrix products (torch::mm is faster there) nor anything that needs torch (plain C++).
+// matrix products in the networks (torch::mm; bench/peak_rate.cc runs one densely only to
+// measure the CPU's fp32 peak) nor anything that needs torch (plain C++).
 #pragma once
 
 #include <cstdint>
@@ -73,6 +74,10 @@ void pack_b_bf16(const uint16_t* b, int64_t ldb, int64_t kdim, int64_t ncols, ui
 // bit for bit). Bit-identical for any split of the rows. C rows must not alias each other.
 void tile_dot_bf16(int64_t rows, const uint16_t* const* a_rows, const uint16_t* packed_b,
                    int64_t kdim, float* const* c_rows, int64_t ncols);
+
+// dst[i] = src[i] rounded to bf16, nearest even (NaN stays NaN). vcvtneps2bf16 where
+// tile_dot_bf16 uses avx512bf16; it treats denormal inputs as zero, the scalar loop does not.
+void round_to_bf16(const float* src, uint16_t* dst, int64_t n);
 
 // Whether this CPU has AVX512_BF16 (with AVX-512 F/BW/VL): callers can refuse bf16 inference
 // with a clear message instead of running the slow scalar fallback.

@@ -31,5 +31,7 @@ void tile_fma_outer_avx512(int64_t rows, int64_t ncols, int64_t kdim,
 void tile_dot_bf16_avx512(int64_t rows, const uint16_t* const* a_rows,
                           const uint16_t* packed_b, int64_t kdim, float* const* c_rows,
                           int64_t ncols);
+// round_to_bf16 with vcvtneps2bf16.
+void round_to_bf16_avx512(const float* src, uint16_t* dst, int64_t n);
 
 }  // namespace limoe::ops::cpu::detail

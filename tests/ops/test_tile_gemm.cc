@@ -318,3 +318,41 @@ TEST_CASE("tile_dot_bf16: both kernels within fp32 rounding of an exact referenc
         }
       }
 }
+
+TEST_CASE("round_to_bf16: nearest even, NaN and infinities, both kernels", "[ops][tile_gemm][bf16]") {
+  std::vector<std::string> isas = {"scalar"};
+  if (cpu::cpu_has_bf16()) isas.push_back("avx512");
+  std::vector<float> src = random_values<float>(1000, 5);
+  for (float& x : src) x *= 1000.0f;
+  const float inf = std::numeric_limits<float>::infinity();
+  // Ties: 1 + 2^-8 lies halfway between 1 and 1 + 2^-7 (-> 1, the even one); 1 + 3 * 2^-8
+  // halfway between 1 + 2^-7 and 1 + 2^-6 (-> 1 + 2^-6).
+  const std::vector<float> special = {1.0f + std::ldexp(1.0f, -8), 1.0f + 3 * std::ldexp(1.0f, -8),
+                                      -0.0f, inf, -inf, std::numeric_limits<float>::quiet_NaN(),
+                                      3.0e38f};
+  const std::vector<uint16_t> want_special = {0x3f80, 0x3f82, 0x8000, 0x7f80, 0xff80};
+  src.insert(src.end(), special.begin(), special.end());
+  for (const auto& isa : isas) {
+    IsaScope scope(isa);
+    INFO(isa);
+    for (int64_t n : {int64_t(1), int64_t(15), int64_t(16), int64_t(17),
+                      static_cast<int64_t>(src.size())}) {
+      const int64_t off = static_cast<int64_t>(src.size()) - n;  // the specials are at the end
+      std::vector<uint16_t> dst(n + 1, 0xabcd);
+      cpu::round_to_bf16(src.data() + off, dst.data(), n);
+      CHECK(dst[n] == 0xabcd);  // nothing written past n
+      for (int64_t i = 0; i < n; ++i) {
+        const float x = src[off + i];
+        if (std::isnan(x)) {
+          CHECK(std::isnan(from_bf16(dst[i])));
+        } else {
+          INFO(x);
+          CHECK(dst[i] == to_bf16(x));
+        }
+      }
+    }
+    std::vector<uint16_t> dst(special.size());
+    cpu::round_to_bf16(special.data(), dst.data(), static_cast<int64_t>(special.size()));
+    for (size_t i = 0; i < want_special.size(); ++i) CHECK(dst[i] == want_special[i]);
+  }
+}
