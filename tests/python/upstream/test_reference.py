@@ -1,6 +1,6 @@
 """Fast self-tests (< 60 s) of the upstream references, each against an independent check:
 dense torch conv3d / conv_transpose3d for the sparse convs, hand-made points for mmdet3d's
-voxelization and FRNet's RangeInterpolation, and the parameter counts of UPSTREAM.md.
+voxelization and FRNet's RangeInterpolation, and the parameter counts of docs/upstream.md.
 
 Run from tests/python:  /usr/bin/python3 -m upstream.test_reference
 """
