@@ -8,6 +8,9 @@ list(APPEND LIMOE_CORE_SOURCES
   data/scan.cc
   data/splits.cc
   io/atomic_file.cc
+  io/dir_lock.cc
+  io/interrupt.cc
+  io/output_guard.cc
   io/progress.cc
   io/resources.cc
   io/runtime.cc

@@ -8,6 +8,8 @@
 
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/synthetic/world.h"
+#include "limoe/io/atomic_file.h"
+#include "limoe/io/output_guard.h"
 #include "limoe/io/runtime.h"
 #include "tools/commands.h"
 
@@ -19,7 +21,10 @@ struct BenchDataArgs {
   std::string preset = "nuscenes-like";
   std::string out;  // "" = a temporary folder, removed afterwards
   int repeats = 3;
+  bool force = false;
 };
+
+constexpr const char* kBenchMarker = "limoe_bench_data.txt";
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -29,6 +34,9 @@ void run_bench_data(const BenchDataArgs& a) {
   namespace fs = std::filesystem;
   const bool temp = a.out.empty();
   const fs::path root = temp ? fs::temp_directory_path() / ("limoe_bench_data_" + std::to_string(::getpid())) : fs::path(a.out);
+  // The folder is removed and rewritten: only a new one, an empty one, an earlier bench output
+  // (its marker file) or, with --force, any folder.
+  if (!temp) io::refuse_foreign_output_folder("--out", a.out, kBenchMarker, "limoe_train bench data", a.force);
   fs::remove_all(root);
   std::cout << io::runtime_summary();
   data::SyntheticOptions o = data::SyntheticOptions::from_preset(a.preset);
@@ -38,6 +46,7 @@ void run_bench_data(const BenchDataArgs& a) {
 
   auto t0 = std::chrono::steady_clock::now();
   data::write_kitti_layout(o, root.string(), a.scans, "00");
+  if (!temp) io::write_text_atomically((root / kBenchMarker).string(), "written by limoe_train bench data\n");
   const double gen_s = seconds_since(t0);
 
   data::KittiOptions ko;
@@ -73,10 +82,11 @@ void register_bench_commands(CLI::App& app, GlobalOptions& global) {
   bench->require_subcommand(1);
   auto args = std::make_shared<BenchDataArgs>();
   CLI::App* d = bench->add_subcommand("data", "Synthetic generation time and KITTI reader throughput");
-  d->add_option("--scans", args->scans, "Scans to generate")->capture_default_str()->check(CLI::PositiveNumber);
+  d->add_option("--scans", args->scans, "Scans to generate")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{1000000}));
   d->add_option("--preset", args->preset, "Synthetic preset")->capture_default_str();
-  d->add_option("--out", args->out, "Keep the generated dataset here (default: temporary folder)");
-  d->add_option("--repeats", args->repeats, "Read passes (best is reported)")->capture_default_str();
+  d->add_option("--out", args->out, "Keep the generated dataset here (default: temporary folder; replaced on each run)");
+  d->add_option("--repeats", args->repeats, "Read passes (best is reported)")->capture_default_str()->check(CLI::Range(1, 1000));
+  d->add_flag("--force", args->force, "Replace a non-empty --out folder that is not an earlier bench output");
   d->callback([args, &global] { global.action = [args] { run_bench_data(*args); }; });
 }
 

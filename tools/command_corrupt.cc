@@ -6,6 +6,7 @@
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/io/progress.h"
 #include "tools/commands.h"
+#include "tools/output_checks.h"
 
 namespace limoe::tools {
 namespace {
@@ -18,7 +19,7 @@ struct CorruptArgs {
   uint64_t seed = 1205;
   int64_t max_scans = -1;
   int64_t threads = 0;
-  bool skip_existing = false, list = false;
+  bool skip_existing = false, list = false, force = false;
 };
 
 void run_corrupt(const CorruptArgs& a) {
@@ -31,6 +32,14 @@ void run_corrupt(const CorruptArgs& a) {
     return;
   }
   if (a.input.empty() || a.output.empty()) throw std::invalid_argument("corrupt: --input and --output are required");
+  if (!std::filesystem::exists(a.input)) throw std::invalid_argument("--input " + a.input + ": no such dataset folder");
+  io::refuse_output_over_inputs("--output", a.output,
+                                {{"--input", a.input},
+                                 {"--laser-calibration", a.laser_calibration},
+                                 {"--label-map", std::filesystem::exists(a.label_map) ? a.label_map : std::string()}},
+                                true);
+  io::refuse_foreign_output_folder("--output", a.output, "corruptions.json", "limoe_train corrupt",
+                                   a.force || a.skip_existing);
   corrupt::CorruptOptions o;
   o.input_root = a.input;
   o.output_root = a.output;
@@ -75,7 +84,8 @@ void register_corrupt_commands(CLI::App& app, GlobalOptions& global) {
   CLI::App* c = app.add_subcommand("corrupt", "Write a Robo3D-style corrupted copy of a dataset (SemanticKITTI-C or "
                                               "nuScenes-C layout)");
   c->add_option("--input,-i", a->input, "Dataset root holding sequences/ (KITTI) or v1.0-*/ (nuScenes)");
-  c->add_option("--output,-o", a->output, "Output root: <out>/<corruption>/<severity>/sequences/...");
+  c->add_option("--output,-o", a->output, "Output root: <out>/<corruption>/<severity>/sequences/... (never inside "
+                                          "the input; a non-empty folder must be an earlier corrupt output)");
   c->add_option("--sequences", a->sequences, "Sequences to corrupt ('all' for every one)")->capture_default_str();
   c->add_option("--corruptions", a->corruptions, "Subset of: fog wet_ground snow motion_blur beam_missing crosstalk incomplete_echo cross_sensor (default all)");
   c->add_option("--severities", a->severities, "Subset of light moderate heavy (default all)");
@@ -87,7 +97,8 @@ void register_corrupt_commands(CLI::App& app, GlobalOptions& global) {
   c->add_option("--laser-calibration", a->laser_calibration, "HDL-64E calibration YAML for snow");
   c->add_option("--seed", a->seed, "Seed (Robo3D used 1205)")->capture_default_str();
   c->add_option("--max-scans", a->max_scans, "Only the first N scans (< 0: all)")->capture_default_str();
-  c->add_option("--workers", a->threads, "Worker threads (0: 2)")->capture_default_str();
+  c->add_option("--workers", a->threads, "Worker threads (0: 2)")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{256}));
+  c->add_flag("--force", a->force, "Write into a non-empty --output folder that is not an earlier corrupt output");
   c->add_flag("--skip-existing", a->skip_existing, "Keep outputs that already exist (resume)");
   c->add_flag("--list", a->list, "List the 24 settings with their parameters and exit");
   c->callback([a, &global] { global.action = [a] { run_corrupt(*a); }; });

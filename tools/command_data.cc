@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "limoe/data/dataset.h"
@@ -91,9 +92,61 @@ bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+constexpr const char* kGenerator = "limoe_train generate";
+
+// Top-level entries of a folder (empty when it does not exist).
+std::set<std::string> entries_of(const std::filesystem::path& dir) {
+  std::set<std::string> out;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return out;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) out.insert(e.path().filename().string());
+  return out;
+}
+
+// generate --out: a new or empty folder, or an earlier generate output (its dataset.json says so),
+// which is replaced whole so that old and new scans never mix; anything else only with --force.
+void prepare_generate_folder(const GenerateArgs& a) {
+  namespace fs = std::filesystem;
+  const fs::path root(a.out);
+  std::error_code ec;
+  if (fs::exists(root, ec) && !fs::is_directory(root, ec))
+    throw std::invalid_argument("--out " + a.out + ": is a file; give a folder");
+  if (!fs::is_directory(root, ec) || fs::is_empty(root, ec)) return;
+  nlohmann::json m;
+  bool ours = false;
+  try {
+    m = nlohmann::json::parse(io::read_file((root / data::kDatasetManifest).string()));
+    ours = m.is_object() && m.value("generator", std::string()) == kGenerator;
+  } catch (const std::exception&) {
+    ours = false;
+  }
+  if (!ours) {
+    if (a.force) return;
+    throw std::invalid_argument("--out " + a.out + ": the folder is not empty and is not an earlier `" + kGenerator +
+                                "` output (no " + data::kDatasetManifest + " written by it); choose an empty or new "
+                                "folder, or add --force to write into it anyway (old and new files would mix)");
+  }
+  std::vector<std::string> names;
+  if (m.contains("contents") && m["contents"].is_array()) {
+    for (const auto& n : m["contents"])
+      if (n.is_string()) names.push_back(n.get<std::string>());
+  } else {
+    names = {"sequences", "v1.0-mini", "lidarseg", "samples", "sweeps"};  // written before "contents" was recorded
+  }
+  names.push_back(data::kDatasetManifest);
+  int64_t removed = 0;
+  for (const auto& n : names) {
+    if (n.empty() || n == "." || n == ".." || n.find('/') != std::string::npos) continue;
+    removed += static_cast<int64_t>(fs::remove_all(root / n, ec));
+  }
+  std::cerr << "generate: replacing the earlier generate output in " << a.out << " (" << removed << " files removed)\n";
+}
+
 }  // namespace
 
 void run_generate(const GenerateArgs& a) {
+  prepare_generate_folder(a);
+  const std::set<std::string> before = entries_of(a.out);
   data::SyntheticOptions o = data::SyntheticOptions::from_preset(a.preset);
   o.seed = a.seed;
   o.num_cameras = a.cameras;
@@ -113,6 +166,10 @@ void run_generate(const GenerateArgs& a) {
   nlohmann::json manifest = {{"generator", "limoe_train generate"}, {"label_map", "synthetic"}, {"preset", a.preset},
                              {"layout", a.layout}, {"scans", a.scans}, {"seed", a.seed}, {"cameras", a.cameras},
                              {"image_width", a.image_width}, {"image_height", a.image_height}};
+  nlohmann::json contents = nlohmann::json::array();
+  for (const auto& n : entries_of(a.out))
+    if (!before.count(n) && n != data::kDatasetManifest) contents.push_back(n);
+  manifest["contents"] = contents;
   if (a.layout == "nuscenes") {
     // Name the camera channels written, so readers open exactly those by default.
     nlohmann::json sensors = nlohmann::json::parse(io::read_file((std::filesystem::path(a.out) / "v1.0-mini" / "sensor.json").string()));
@@ -168,17 +225,19 @@ void run_inspect(const InspectArgs& a) {
 void register_data_commands(CLI::App& app, GlobalOptions& global) {
   auto gen = std::make_shared<GenerateArgs>();
   CLI::App* g = app.add_subcommand("generate", "Generate a synthetic street-scene dataset into a folder");
-  g->add_option("--out,-o", gen->out, "Output folder")->required();
+  g->add_option("--out,-o", gen->out, "Output folder (new, empty, or an earlier generate output, which is replaced)")
+      ->required();
+  g->add_flag("--force", gen->force, "Write into a non-empty folder that is not an earlier generate output");
   g->add_option("--preset", gen->preset, "nuscenes-like (32 beams) or kitti-like (64 beams)")->capture_default_str();
   g->add_option("--layout", gen->layout, "On-disk layout: kitti or nuscenes")->capture_default_str();
-  g->add_option("--scans,-n", gen->scans, "Number of scans")->capture_default_str()->check(CLI::PositiveNumber);
+  g->add_option("--scans,-n", gen->scans, "Number of scans")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{1000000}));
   g->add_option("--seed", gen->seed, "Random seed (same seed, same dataset)")->capture_default_str();
   g->add_option("--cameras", gen->cameras, "Cameras around the car (1 = front only, up to 6)")
       ->capture_default_str()->check(CLI::Range(0, 6));
-  g->add_option("--image-width", gen->image_width, "Camera image width")->capture_default_str();
-  g->add_option("--image-height", gen->image_height, "Camera image height")->capture_default_str();
+  g->add_option("--image-width", gen->image_width, "Camera image width")->capture_default_str()->check(CLI::Range(16, 8192));
+  g->add_option("--image-height", gen->image_height, "Camera image height")->capture_default_str()->check(CLI::Range(16, 8192));
   g->add_option("--azimuth-steps", gen->azimuth_steps, "LiDAR firings per turn (0 = the preset's: 1084 / 2048)")
-      ->capture_default_str();
+      ->capture_default_str()->check(CLI::Range(0, 100000));
   g->add_option("--sequence", gen->sequence, "Sequence folder name (kitti layout)")->capture_default_str();
   g->callback([gen, &global] { global.action = [gen] { run_generate(*gen); }; });
 

@@ -248,6 +248,7 @@ void run_demo(const DemoArgs& a) {
     g.seed = seed;
     g.cameras = 1;
     g.azimuth_steps = z.azimuth_steps;
+    g.force = true;  // the demo's own folder: a generation killed half-way is simply redone
     std::ostringstream sink;  // the summary is for the generate command; the demo prints its own
     auto* old = std::cout.rdbuf(sink.rdbuf());
     try {

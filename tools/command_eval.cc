@@ -1,6 +1,7 @@
 // `limoe_train eval` (mIoU table + JSON of any segmentor checkpoint on any dataset and split, or
 // the Robo3D robustness run over a `corrupt` output folder) and `limoe_train infer` (.label
 // predictions, PLY, BEV pictures of predictions and errors).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +14,7 @@
 #include "stages/eval/predict.h"
 #include "stages/eval/segmentor.h"
 #include "tools/commands.h"
+#include "tools/output_checks.h"
 
 namespace limoe::tools {
 namespace {
@@ -23,8 +25,16 @@ struct EvalArgs {
   std::vector<std::string> sequences;
   std::string robustness, baseline;
   int64_t max_scans = 0;
-  bool confusion = false, quiet = false;
+  bool confusion = false, quiet = false, force = false;
 };
+
+// Every path eval reads, for the --out check.
+std::vector<io::InputPath> eval_inputs(const EvalArgs& a) {
+  return {{"--checkpoint", checkpoint_file_of(a.checkpoint)}, {"--data", a.data}, {"--robustness", a.robustness},
+          {"--baseline", fs::exists(a.baseline) ? a.baseline : std::string()},
+          {"--label-map", fs::exists(a.label_map) ? a.label_map : std::string()},
+          {"--split", fs::exists(a.split) ? a.split : std::string()}};
+}
 
 stages::EvalData eval_data(const EvalArgs& a) {
   stages::EvalData d;
@@ -48,6 +58,7 @@ void describe(const stages::LoadedSegmentor& s) {
 
 void run_eval(const EvalArgs& a) {
   if (a.checkpoint.empty()) throw std::invalid_argument("eval: --checkpoint is required");
+  if (!a.out.empty()) check_output_file("--out", a.out, eval_inputs(a), a.force);
   const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
   describe(model);
   nlohmann::json j;
@@ -110,10 +121,37 @@ void run_eval(const EvalArgs& a) {
 struct InferArgs {
   std::string checkpoint;
   stages::InferOptions options;
+  bool force = false;
 };
+
+// infer writes <out>/<scan>.label (and .ply, _pred.png, _error.png, predictions.json): the output
+// folder must not be (or lie inside) the input, the folder of an input scan (its .label ground
+// truth sits beside it) or the labels/ folder next to it; a non-empty folder must be an earlier
+// infer output (predictions.json) unless --force.
+void check_infer_output(const InferArgs& a) {
+  const std::string& out = a.options.output;
+  const fs::path in(a.options.input);
+  std::vector<io::InputPath> inputs{{"--checkpoint", checkpoint_file_of(a.checkpoint)}, {"--input", a.options.input}};
+  const fs::path scans = fs::is_directory(in) ? in : in.parent_path();
+  if (!fs::is_directory(in) && !scans.empty()) inputs.push_back({"--input (the folder of the scan)", scans.string(), true});
+  if (!scans.empty() && fs::is_directory(scans.parent_path() / "labels"))
+    inputs.push_back({"--input (its labels/ folder)", (scans.parent_path() / "labels").string(), true});
+  if (fs::exists(a.options.label_map)) inputs.push_back({"--label-map", a.options.label_map});
+  io::refuse_output_over_inputs("--out", out, inputs, false);
+  io::refuse_foreign_output_folder("--out", out, "predictions.json", "limoe_train infer", a.force);
+}
 
 void run_infer(InferArgs a) {
   if (a.checkpoint.empty()) throw std::invalid_argument("infer: --checkpoint is required");
+  if (!fs::exists(a.options.input)) throw std::invalid_argument("--input " + a.options.input + ": no such scan file or folder");
+  check_infer_output(a);
+  if (a.options.bev) {
+    const double side = std::round(2.0 * a.options.bev_options.range / a.options.bev_options.resolution);
+    if (side < 1 || side > 16384)
+      throw std::invalid_argument("--bev-range " + std::to_string(a.options.bev_options.range) + " / --bev-resolution " +
+                                  std::to_string(a.options.bev_options.resolution) + ": the BEV picture would be " +
+                                  std::to_string(static_cast<long long>(side)) + " pixels wide; expected 1 to 16384");
+  }
   const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
   describe(model);
   std::unique_ptr<io::Progress> bar;
@@ -152,8 +190,9 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   e->add_option("--label-dir", a->label_dir, "KITTI layout: label folder name (e.g. velodyne)")->capture_default_str();
   e->add_option("--sequences", a->sequences, "KITTI layout: sequences to use (default all / the split's)");
   e->add_option("--version", a->version, "nuScenes layout: table folder (e.g. v1.0-mini)");
-  e->add_option("--max-scans", a->max_scans, "Only the first N selected scans (0: all)")->capture_default_str();
-  e->add_option("--out,-o", a->out, "Write the results as JSON here (atomically)");
+  e->add_option("--max-scans", a->max_scans, "Only the first N selected scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  e->add_option("--out,-o", a->out, "Write the results as JSON here (atomically; never an input)");
+  e->add_flag("--force", a->force, "Replace an existing --out file");
   e->add_flag("--confusion", a->confusion, "Print the confusion matrix too (always in the JSON)");
   e->add_option("--robustness", a->robustness, "Folder written by `limoe_train corrupt` (holds corruptions.json)");
   e->add_option("--baseline", a->baseline, "Robustness baseline (name or JSON path; default: MinkUNet-18 of the "
@@ -166,16 +205,20 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
                                             ".label files, optional PLY and BEV pictures of predictions and errors");
   i->add_option("--checkpoint,-c", b->checkpoint, "Checkpoint file or work folder")->required();
   i->add_option("--input,-i", b->options.input, "Scan file (*.bin / *.pcd.bin), folder of scans or dataset root")->required();
-  i->add_option("--out,-o", b->options.output, "Output folder")->required();
+  i->add_option("--out,-o", b->options.output, "Output folder (never the input's folder or its labels/)")->required();
+  i->add_flag("--force", b->force, "Write into a non-empty --out folder that is not an earlier infer output");
   i->add_flag("--ply", b->options.ply, "Also write <scan>.ply (binary, x y z + class colours)");
   i->add_flag("--bev", b->options.bev, "Also write <scan>_pred.png and, with ground truth, <scan>_error.png");
-  i->add_option("--bev-range", b->options.bev_options.range, "BEV: metres on each side")->capture_default_str();
-  i->add_option("--bev-resolution", b->options.bev_options.resolution, "BEV: metres per pixel")->capture_default_str();
-  i->add_option("--bev-point-radius", b->options.bev_options.point_radius, "BEV: splat radius in pixels")->capture_default_str();
+  i->add_option("--bev-range", b->options.bev_options.range, "BEV: metres on each side")
+      ->capture_default_str()->check(CLI::Range(0.01, 1.0e4));
+  i->add_option("--bev-resolution", b->options.bev_options.resolution, "BEV: metres per pixel")
+      ->capture_default_str()->check(CLI::Range(1.0e-3, 1.0e3));
+  i->add_option("--bev-point-radius", b->options.bev_options.point_radius, "BEV: splat radius in pixels")
+      ->capture_default_str()->check(CLI::Range(0, 64));
   i->add_option("--label-map", b->options.label_map, "Label map for the raw ids (default: the checkpoint's)");
   i->add_option("--label-dir", b->options.label_dir, "Dataset roots: label folder name")->capture_default_str();
   i->add_option("--sequences", b->options.sequences, "Dataset roots: sequences (default all)");
-  i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str();
+  i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
   i->callback([b, &global] { global.action = [b] { run_infer(*b); }; });
 }
 

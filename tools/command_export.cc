@@ -7,6 +7,7 @@
 
 #include "stages/export/export_model.h"
 #include "tools/commands.h"
+#include "tools/output_checks.h"
 
 namespace limoe::tools {
 
@@ -14,6 +15,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
   struct Args {
     std::string checkpoint;
     std::string out;
+    bool force = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* e = app.add_subcommand(
@@ -22,11 +24,14 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
       "[N, C]; load it with torch::jit::load (C++) or torch.jit.load (Python) after loading liblimoe_ops");
   e->add_option("--checkpoint", args->checkpoint, "Checkpoint file or work folder (its checkpoints/last.ckpt)")
       ->required();
-  e->add_option("--out", args->out, "Output TorchScript file (written atomically)")->required();
+  e->add_option("--out", args->out, "Output TorchScript file (written atomically; never an input or a checkpoint)")
+      ->required();
+  e->add_flag("--force", args->force, "Replace an existing --out file (never a checkpoint)");
   e->callback([args, &global] {
     global.action = [args] {
       if (!std::filesystem::exists(args->checkpoint))
         throw std::runtime_error(args->checkpoint + ": no such checkpoint file or folder");
+      check_output_file("--out", args->out, {{"--checkpoint", checkpoint_file_of(args->checkpoint)}}, args->force);
       const auto t0 = std::chrono::steady_clock::now();
       const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -130,7 +130,7 @@ void register_mixture_commands(CLI::App& app, GlobalOptions& global) {
   a->add_option("--checkpoint", an->checkpoint, "Checkpoint instead of <run>/checkpoints/last.ckpt");
   a->add_option("--out,-o", an->out, "Output folder (default <run>/loadings)");
   a->add_option("--split", an->split, "Dataset to measure on: train (CML default) or val (SMS default)");
-  a->add_option("--max-scans", an->max_scans, "Use only the first N scans (0 = all)")->capture_default_str();
+  a->add_option("--max-scans", an->max_scans, "Use only the first N scans (0 = all)")->capture_default_str()->check(CLI::NonNegativeNumber);
   a->callback([an, &global] { global.action = [an] { run_analyze(*an); }; });
 }
 

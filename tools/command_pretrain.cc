@@ -93,12 +93,12 @@ void add_stage_options(CLI::App* cmd, StageCliArgs& a) {
   cmd->add_option("--resume", a.resume, "\"auto\" (the work folder's last checkpoint if any), a checkpoint file "
                                         "or a work folder");
   cmd->add_option("--nproc", a.nproc, "Start N local processes (data parallel over c10d/Gloo)")
-      ->capture_default_str()->check(CLI::PositiveNumber);
+      ->capture_default_str()->check(CLI::Range(1, 256));
   cmd->add_option("--world-size", a.world_size, "Processes in the whole (multi-host) run")
-      ->capture_default_str()->check(CLI::PositiveNumber);
-  cmd->add_option("--rank", a.rank, "This process's rank in [0, world size)")->capture_default_str();
+      ->capture_default_str()->check(CLI::Range(1, 65536));
+  cmd->add_option("--rank", a.rank, "This process's rank in [0, world size)")->capture_default_str()->check(CLI::NonNegativeNumber);
   cmd->add_option("--master-addr", a.master_addr, "Address of rank 0 (it hosts the TCP store)")->capture_default_str();
-  cmd->add_option("--master-port", a.master_port, "Port of rank 0's TCP store")->capture_default_str();
+  cmd->add_option("--master-port", a.master_port, "Port of rank 0's TCP store")->capture_default_str()->check(CLI::Range(0, 65535));
   cmd->add_flag("--quiet,-q", a.quiet, "No progress bar or periodic progress lines");
 }
 

@@ -18,6 +18,7 @@ struct GenerateArgs {
   int image_width = 448, image_height = 224;
   int azimuth_steps = 0;  // LiDAR firings per turn; 0 = the preset's
   std::string sequence = "00";
+  bool force = false;  // write into a non-empty folder that is not an earlier generate output
 };
 
 struct InspectArgs {

@@ -1,7 +1,9 @@
 // Config composition and strict reading.
 #include "limoe/config/config.h"
 
+#include <cmath>
 #include <filesystem>
+#include <set>
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
@@ -11,15 +13,114 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// nlohmann's text without its "[json.exception.parse_error.101] " tag.
+std::string plain_json_error(const nlohmann::json::exception& e) {
+  std::string m = e.what();
+  if (m.rfind("[json.exception.", 0) == 0) {
+    const auto close = m.find("] ");
+    if (close != std::string::npos) m.erase(0, close + 2);
+  }
+  return m;
+}
+
+// A SAX pass before the DOM parse: nlohmann keeps the last of duplicate keys without a word and
+// reports an overflowing number (1e999) without saying where; this names the key path of both.
+class ConfigCheck {
+ public:
+  explicit ConfigCheck(std::string file) : file_(std::move(file)) {}
+  const std::string& problem() const { return problem_; }
+
+  bool null() { return value(); }
+  bool boolean(bool) { return value(); }
+  bool number_integer(Json::number_integer_t) { return value(); }
+  bool number_unsigned(Json::number_unsigned_t) { return value(); }
+  bool number_float(Json::number_float_t v, const std::string& text) {
+    if (!std::isfinite(v)) return fail(path() + ": the number " + text + " is not finite (too large for a double)");
+    return value();
+  }
+  bool string(std::string&) { return value(); }
+  bool binary(Json::binary_t&) { return value(); }
+  bool start_object(std::size_t) {
+    frames_.push_back({true, "", 0, {}});
+    return true;
+  }
+  bool key(std::string& k) {
+    Frame& f = frames_.back();
+    f.key = k;
+    if (!f.keys.insert(k).second)
+      return fail(path() + ": the key \"" + k + "\" is given twice in one object (JSON would keep only the last); "
+                  "remove one");
+    return true;
+  }
+  bool end_object() {
+    frames_.pop_back();
+    return value();
+  }
+  bool start_array(std::size_t) {
+    frames_.push_back({false, "", 0, {}});
+    return true;
+  }
+  bool end_array() {
+    frames_.pop_back();
+    return value();
+  }
+  bool parse_error(std::size_t, const std::string& token, const nlohmann::detail::exception& e) {
+    // Syntax errors are left to the DOM parse (it gives the line); overflow is ours.
+    if (e.id == 406) return fail(path() + ": the number " + token + " is too large for a double");
+    syntax_error_ = true;
+    return false;
+  }
+  bool syntax_error() const { return syntax_error_; }
+
+ private:
+  struct Frame {
+    bool object;
+    std::string key;
+    size_t index;
+    std::set<std::string> keys;
+  };
+  bool value() {
+    if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
+    return true;
+  }
+  bool fail(const std::string& what) {
+    if (problem_.empty()) problem_ = file_ + ": " + what;
+    return false;
+  }
+  std::string path() const {
+    std::string p;
+    for (const auto& f : frames_) {
+      if (f.object) {
+        if (!f.key.empty() || &f != &frames_.back()) p += (p.empty() ? "" : ".") + f.key;
+      } else {
+        p += "[" + std::to_string(f.index) + "]";
+      }
+    }
+    return p.empty() ? "<root>" : p;
+  }
+
+  std::string file_;
+  std::string problem_;
+  std::vector<Frame> frames_;
+  bool syntax_error_ = false;
+};
+
 Json parse_file(const std::string& path) {
   const std::string text = io::read_file(path);
+  {
+    ConfigCheck check(path);
+    const bool ok = Json::sax_parse(text, &check);
+    if (!ok && !check.problem().empty()) throw std::runtime_error(check.problem());
+  }
   try {
     return Json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     // e.byte is the offset; turn it into a line number for humans.
     size_t line = 1;
     for (size_t i = 0; i < std::min<size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
-    throw std::runtime_error(path + ": invalid JSON near line " + std::to_string(line) + ": " + e.what());
+    throw std::runtime_error(path + ": invalid JSON near line " + std::to_string(line) + ": " + plain_json_error(e));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(path + ": invalid JSON: " + plain_json_error(e));
   }
 }
 
@@ -90,6 +191,9 @@ void apply_override(Json& cfg, const std::string& assignment) {
     value = Json::parse(text);
   } catch (const nlohmann::json::parse_error&) {
     value = text;
+  } catch (const nlohmann::json::exception&) {
+    // e.g. 1e999: a number, but none a double holds.
+    throw std::invalid_argument("--set " + assignment + ": the number " + text + " is too large for a double");
   }
   Json* node = &cfg;
   size_t start = 0;

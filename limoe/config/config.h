@@ -5,8 +5,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <cstdint>
+#include <limits>
 #include <memory>
 #include <set>
+#include <type_traits>
 #include <string>
 #include <vector>
 
@@ -17,7 +21,9 @@ using Json = nlohmann::json;
 // Loads `path`, resolving "_base_" (a string or a list of paths relative to the file) depth-first:
 // bases merge in list order, then the file's own keys on top. Objects merge key by key; any other
 // value (arrays included) replaces. An object holding "_delete_": true replaces instead of merging.
-// Cycles, missing files and JSON syntax errors throw naming the file (and line for syntax errors).
+// Cycles, missing files and JSON syntax errors throw naming the file (and line for syntax errors);
+// so do a key given twice in one object and a number too large for a double (e.g. 1e999), both
+// naming the key's JSON path (docs/reliability.md section 4).
 Json load_config(const std::string& path);
 
 // Applies "a.b.c=value" on top of cfg. The value is parsed as JSON when it parses ("3", "true",
@@ -48,6 +54,8 @@ class ConfigObject {
   template <typename T>
   T require(const std::string& key) {
     const Json& v = at(key);
+    const std::string problem = number_problem<T>(v);
+    if (!problem.empty()) fail(key, problem);
     try {
       return v.get<T>();
     } catch (const nlohmann::json::exception&) {
@@ -71,6 +79,11 @@ class ConfigObject {
   void mark(const std::string& key) { read_.insert(key); }
   template <typename T>
   static std::string type_name();
+  // Why a JSON number cannot become a T without changing its value ("" when it can): a float
+  // for an integer (2.5), a value outside T's range, a negative value for an unsigned T, a
+  // non-finite number; element by element for std::vector.
+  template <typename T>
+  static std::string number_problem(const Json& v);
 
   const Json* obj_;
   std::string path_;
@@ -85,6 +98,50 @@ std::string ConfigObject::type_name() {
   else if constexpr (std::is_floating_point_v<T>) return "a number";
   else if constexpr (std::is_same_v<T, std::string>) return "a string";
   else return "a value of another type";
+}
+
+template <typename T>
+struct IsStdVector : std::false_type {};
+template <typename U, typename A>
+struct IsStdVector<std::vector<U, A>> : std::true_type {};
+
+template <typename T>
+std::string ConfigObject::number_problem(const Json& v) {
+  if constexpr (IsStdVector<T>::value) {
+    if (!v.is_array()) return "";
+    for (size_t i = 0; i < v.size(); ++i) {
+      const std::string p = number_problem<typename T::value_type>(v[i]);
+      if (!p.empty()) return "element [" + std::to_string(i) + "]: " + p;
+    }
+    return "";
+  } else if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    using L = std::numeric_limits<T>;
+    const std::string range = "[" + std::to_string(L::min()) + ", " + std::to_string(L::max()) + "]";
+    if (v.is_number_float()) {
+      const double d = v.get<double>();
+      if (!std::isfinite(d) || d != std::trunc(d)) return "expected an integer, got " + v.dump();
+      if (!(d >= static_cast<double>(L::min()) && d < static_cast<double>(L::max()) + 1.0))
+        return "the integer " + v.dump() + " is outside " + range;
+    } else if (v.is_number_unsigned()) {
+      if (v.get<uint64_t>() > static_cast<uint64_t>(L::max())) return "the integer " + v.dump() + " is outside " + range;
+    } else if (v.is_number_integer()) {
+      const int64_t n = v.get<int64_t>();
+      if constexpr (std::is_unsigned_v<T>) {
+        if (n < 0) return "expected a non-negative integer, got " + v.dump();
+      } else {
+        if (n < static_cast<int64_t>(L::min()) || n > static_cast<int64_t>(L::max()))
+          return "the integer " + v.dump() + " is outside " + range;
+      }
+    }
+    return "";
+  } else if constexpr (std::is_floating_point_v<T>) {
+    if (v.is_number_float() && !std::isfinite(v.get<double>())) return "expected a finite number, got " + v.dump();
+    if (v.is_number_float() && std::is_same_v<T, float> && std::abs(v.get<double>()) > std::numeric_limits<float>::max())
+      return "the number " + v.dump() + " overflows a 32-bit float";
+    return "";
+  } else {
+    return "";
+  }
 }
 
 }  // namespace limoe::config

@@ -13,7 +13,10 @@ namespace limoe::data {
 std::vector<std::string> uniform_split(const std::vector<std::string>& ids, double percent) {
   if (!(percent > 0.0 && percent <= 100.0))
     throw std::invalid_argument("uniform_split: percent must be in (0, 100], got " + std::to_string(percent));
-  const auto k = static_cast<size_t>(std::max(1.0, std::round(100.0 / percent)));
+  // Every k-th scan; k capped at the list length (a tiny percent keeps the first scan; the cast of
+  // a huge 100 / percent would be undefined).
+  const double step = std::max(1.0, std::round(100.0 / percent));
+  const size_t k = step >= static_cast<double>(ids.size()) ? std::max<size_t>(ids.size(), 1) : static_cast<size_t>(step);
   std::vector<std::string> out;
   for (size_t i = 0; i < ids.size(); i += k) out.push_back(ids[i]);
   return out;

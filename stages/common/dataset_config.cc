@@ -11,6 +11,8 @@ namespace limoe::stages {
 
 DataSourceConfig DataSourceConfig::read(config::ConfigObject obj) {
   DataSourceConfig c;
+  c.key_path = obj.path();
+  c.source = obj.source();
   auto& s = c.spec;
   s.root = obj.require<std::string>("root");
   s.layout = obj.get<std::string>("layout", s.layout);
@@ -54,12 +56,27 @@ DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::
       if (!row_of.count(id))
         throw std::runtime_error(cfg_.split_file + ": scan '" + id + "' is not in the dataset at " + cfg_.spec.root);
   }
+  const std::string where = (cfg_.source.empty() ? std::string() : cfg_.source + ": ") + cfg_.key_path;
+  if (all.empty()) {
+    std::string seqs;
+    for (const auto& q : cfg_.spec.sequences) seqs += (seqs.empty() ? "" : " ") + q;
+    throw std::runtime_error(where + ": the dataset at " + cfg_.spec.root + " holds no scans" +
+                             (seqs.empty() ? std::string() : " in sequences " + seqs) +
+                             " (check " + cfg_.key_path + ".root, .sequences and .layout)");
+  }
+  if (ids.empty())
+    throw std::runtime_error(where + ".split_file: " + cfg_.split_file + " lists no scan (the dataset holds " +
+                             std::to_string(all.size()) + ")");
+  const size_t listed = ids.size();
   if (cfg_.percent < 100.0) ids = data::uniform_split(ids, cfg_.percent);
+  if (ids.empty())
+    throw std::runtime_error(where + ".percent: " + std::to_string(cfg_.percent) + " % of " + std::to_string(listed) +
+                             " scans selects no scan; allowed: (0, 100]");
   if (cfg_.max_scans > 0 && static_cast<int64_t>(ids.size()) > cfg_.max_scans)
     ids.resize(static_cast<size_t>(cfg_.max_scans));
   rows_.reserve(ids.size());
   for (const auto& id : ids) rows_.push_back(row_of.at(id));
-  if (rows_.empty()) throw std::runtime_error(cfg_.spec.root + ": no scans selected (empty dataset or split)");
+  if (rows_.empty()) throw std::runtime_error(where + ": no scans selected from " + cfg_.spec.root);
 }
 
 data::Scan DataSource::get(int64_t i) const {

@@ -23,6 +23,8 @@ struct DataSourceConfig {
   std::string split_file;
   double percent = 100.0;
   int64_t max_scans = 0;
+  std::string key_path = "data";  // e.g. "data.train", for messages
+  std::string source;             // the config file, for messages
 
   static DataSourceConfig read(config::ConfigObject obj);
 };

@@ -54,7 +54,12 @@ std::vector<PartConfig> read_parts(config::ConfigObject& model, const std::strin
   std::vector<PartConfig> parts;
   for (const auto& name : use) {
     if (!seen.insert(name).second) model.fail(use_key, "lists \"" + name + "\" twice");
-    if (!all.contains(name)) model.fail(use_key, "\"" + name + "\" is not defined in " + model.key_path(key));
+    if (!all.contains(name)) {
+      std::string defined;
+      for (auto it = all.begin(); it != all.end(); ++it) defined += (defined.empty() ? "" : ", ") + it.key();
+      model.fail(use_key, "\"" + name + "\" is not defined in " + model.key_path(key) + " (defined there: " +
+                              (defined.empty() ? std::string("none") : defined) + ")");
+    }
     parts.push_back(PartConfig::read(defs.object(name), name, with_loss));
   }
   // Unused definitions are only carried along (an ablation picks a subset of its base).

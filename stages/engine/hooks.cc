@@ -47,10 +47,24 @@ void CheckpointHook::after_train(Trainer& t) {
   if (at_end_ && last_saved_ != t.step() && t.step() > t.start_step()) save(t);
 }
 
+void CheckpointHook::on_interrupt(Trainer& t) {
+  if (last_saved_ != t.step() && t.step() > t.start_step()) save(t);
+}
+
 void CheckpointHook::save(Trainer& t) {
   const fs::path dir = t.checkpoint_dir();
   const std::string name = step_file_name(t.step());
-  t.save_checkpoint((dir / name).string());  // collective
+  try {
+    t.save_checkpoint((dir / name).string());  // collective
+  } catch (const std::exception& e) {
+    // The atomic writer left every earlier file as it was: say which checkpoint still stands.
+    std::error_code ec;
+    const fs::path last = dir / "last.ckpt";
+    const std::string kept = fs::is_symlink(last, ec) ? "last.ckpt -> " + fs::read_symlink(last, ec).string()
+                                                      : std::string("none was saved before");
+    throw std::runtime_error("checkpoint of step " + std::to_string(t.step()) + " not saved: " + e.what() +
+                             "; the previous checkpoint is intact (" + kept + ")");
+  }
   last_saved_ = t.step();
   if (!t.is_lead()) return;
   replace_symlink(dir / "last.ckpt", name);
@@ -80,8 +94,13 @@ void MetricsLogHook::before_train(Trainer& t) {
   interval_start_ = t.elapsed_seconds();
 }
 
+void MetricsLogHook::on_interrupt(Trainer& t) {
+  if (log_ && count_ > 0) flush(t, last_);
+}
+
 void MetricsLogHook::after_step(Trainer& t, const StepResult& r) {
   if (!log_) return;
+  last_ = r;
   for (const auto& [k, v] : r.losses) loss_sum_[k] += v;
   ++count_;
   samples_ += r.samples;

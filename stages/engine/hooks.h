@@ -43,6 +43,9 @@ class Hook {
   virtual void after_epoch(Trainer&) {}
   virtual void before_step(Trainer&) {}
   virtual void after_step(Trainer&, const StepResult&) {}
+  // The run stops on SIGINT / SIGTERM after a completed step (instead of after_train): keep what
+  // must survive (the checkpoint hook saves one, the metrics log flushes its interval).
+  virtual void on_interrupt(Trainer&) {}
 };
 
 // Saves <work_dir>/checkpoints/step_<8 digits>.ckpt every `every` steps (0: never) and at the
@@ -53,6 +56,7 @@ class CheckpointHook : public Hook {
   CheckpointHook(int64_t every, bool at_end, int keep_last);
   void after_step(Trainer& t, const StepResult& r) override;
   void after_train(Trainer& t) override;
+  void on_interrupt(Trainer& t) override;
 
  private:
   void save(Trainer& t);
@@ -72,10 +76,12 @@ class MetricsLogHook : public Hook {
   ~MetricsLogHook() override;
   void before_train(Trainer& t) override;
   void after_step(Trainer& t, const StepResult& r) override;
+  void on_interrupt(Trainer& t) override;
 
  private:
   void flush(Trainer& t, const StepResult& r);
   int64_t every_;
+  StepResult last_;
   std::unique_ptr<MetricsLog> log_;
   std::map<std::string, double> loss_sum_;
   int64_t count_ = 0, samples_ = 0;
@@ -91,6 +97,7 @@ class ProgressHook : public Hook {
   void before_train(Trainer& t) override;
   void after_step(Trainer& t, const StepResult& r) override;
   void after_train(Trainer& t) override;
+  void on_interrupt(Trainer& t) override { after_train(t); }
 
  private:
   std::ostream* out_;

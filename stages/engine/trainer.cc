@@ -3,6 +3,8 @@
 // function of (seed, epoch, item) or restored from the checkpoint.
 #include "stages/engine/trainer.h"
 
+#include <signal.h>
+
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -10,6 +12,8 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/dir_lock.h"
+#include "limoe/io/interrupt.h"
 
 namespace limoe::stages {
 namespace fs = std::filesystem;
@@ -43,8 +47,9 @@ TrainConfig TrainConfig::read(config::ConfigObject obj) {
   if (c.epochs < 1) obj.fail("epochs", "must be >= 1");
   if (c.max_steps < 0) obj.fail("max_steps", "must be >= 0");
   if (c.batch_size < 1) obj.fail("batch_size", "must be >= 1");
-  if (c.num_workers < 0) obj.fail("num_workers", "must be >= 0");
-  if (c.prefetch < 1) obj.fail("prefetch", "must be >= 1");
+  if (c.batch_size > 65536) obj.fail("batch_size", "must be <= 65536");
+  if (c.num_workers < 0 || c.num_workers > 256) obj.fail("num_workers", "must be in [0, 256]");
+  if (c.prefetch < 1 || c.prefetch > 4096) obj.fail("prefetch", "must be in [1, 4096]");
   if (seed < 0) obj.fail("seed", "must be >= 0");
   if (c.log_every < 1) obj.fail("log_every", "must be >= 1");
   c.seed = static_cast<uint64_t>(seed);
@@ -145,6 +150,14 @@ void Trainer::setup() {
   lo.seed = tc.seed;
   lo.num_workers = tc.num_workers;
   lo.prefetch = std::max(tc.prefetch, 1);
+  const int64_t global_batch = tc.batch_size * dist_->world_size();
+  if (lo.dataset_size < global_batch)
+    throw std::runtime_error(
+        "the training data (data.train after its split_file, percent and max_scans) has " +
+        std::to_string(lo.dataset_size) + " scan(s), fewer than one batch of " + std::to_string(global_batch) +
+        " (train.batch_size " + std::to_string(tc.batch_size) + " x " + std::to_string(dist_->world_size()) +
+        " rank(s)); allowed: train.batch_size <= " + std::to_string(lo.dataset_size / std::max(1, dist_->world_size())) +
+        ", or a data.train.percent / max_scans that keeps at least " + std::to_string(global_batch) + " scans");
   loader_ = std::make_unique<DataLoader>(lo, [this](const BatchPlan& plan) { return task_.make_batch(plan); });
   steps_per_epoch_ = loader_->batches_per_epoch();
   total_steps_ = tc.max_steps > 0 ? tc.max_steps : tc.epochs * steps_per_epoch_;
@@ -259,7 +272,12 @@ StepResult Trainer::run_step(TrainBatch& batch, double data_time) {
     names.push_back(name);
     values.push_back(t.detach().item<double>());
   }
+  // A stop signal on any rank stops every rank after this step: the flag rides on the average.
+  const int signal_here = io::InterruptGuard::pending();
+  values.push_back(signal_here ? 1.0 : 0.0);
   values = dist_->average(values);
+  if (values.back() > 0.0 && !interrupt_signal_) interrupt_signal_ = signal_here ? signal_here : SIGTERM;
+  values.pop_back();
   for (size_t i = 0; i < names.size(); ++i) r.losses[names[i]] = values[i];
   r.step = step_;
   r.data_time = data_time;
@@ -268,17 +286,52 @@ StepResult Trainer::run_step(TrainBatch& batch, double data_time) {
   return r;
 }
 
+void Trainer::remove_stale_temporaries() {
+  // Files a killed run left half-written (the atomic writer's <name>.tmp.<pid>): no run writes
+  // here now (this run holds the folder's lock), so none of them is in use.
+  int64_t bytes = 0;
+  std::vector<std::string> removed;
+  for (const fs::path dir : {fs::path(opts_.work_dir), fs::path(checkpoint_dir())}) {
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) continue;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      const std::string name = e.path().filename().string();
+      const auto at = name.rfind(".tmp.");
+      if (at == std::string::npos || at + 5 >= name.size()) continue;
+      if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
+      std::error_code size_ec;
+      const auto size = e.is_regular_file(size_ec) ? e.file_size(size_ec) : 0;
+      if (fs::remove(e.path(), ec)) {
+        bytes += static_cast<int64_t>(size);
+        removed.push_back(fs::relative(e.path(), opts_.work_dir, size_ec).string());
+      }
+    }
+  }
+  if (removed.empty()) return;
+  std::string list;
+  for (const auto& r : removed) list += (list.empty() ? "" : ", ") + r;
+  log("removed " + std::to_string(removed.size()) + " stale temporary file(s) of an interrupted run (" +
+      std::to_string(bytes) + " bytes): " + list);
+}
+
 void Trainer::train() {
   if (set_up_) throw std::runtime_error("trainer: train() runs once per Trainer");
+  // One run per work folder: the lead rank holds <work_dir>/.lock for the whole run.
+  std::unique_ptr<io::DirLock> lock;
+  if (dist_->is_lead()) {
+    lock = std::make_unique<io::DirLock>(opts_.work_dir, "training run");
+    remove_stale_temporaries();
+  }
+  io::InterruptGuard interrupts;
   setup();
   for (auto& h : hooks_) h->before_train(*this);
-  while (step_ < total_steps_ && !stop_requested_) {
+  while (step_ < total_steps_ && !stop_requested_ && !interrupt_signal_) {
     epoch_ = step_ / steps_per_epoch_;
     loader_->start_epoch(epoch_, step_ % steps_per_epoch_);
     for (auto& h : hooks_) h->before_epoch(*this);
     bool epoch_done = true;
     for (;;) {
-      if (step_ >= total_steps_ || stop_requested_) {
+      if (step_ >= total_steps_ || stop_requested_ || interrupt_signal_) {
         epoch_done = step_ % steps_per_epoch_ == 0;
         break;
       }
@@ -291,7 +344,18 @@ void Trainer::train() {
       for (auto& h : hooks_) h->after_step(*this, r);
     }
     loader_->stop();
+    if (interrupt_signal_) break;
     if (epoch_done) for (auto& h : hooks_) h->after_epoch(*this);
+  }
+  if (interrupt_signal_) {
+    // Stopped by SIGINT / SIGTERM: keep the state (checkpoint, metrics), skip the end-of-run work.
+    for (auto& h : hooks_) h->on_interrupt(*this);
+    const std::string sig = io::signal_name(interrupt_signal_);
+    const bool saved = opts_.checkpoints && step_ > start_step_;
+    throw io::Interrupted(interrupt_signal_,
+                          sig + " at step " + std::to_string(step_) + " of " + std::to_string(total_steps_) + ": " +
+                              (saved ? "checkpoint saved to " + checkpoint_dir() + "/last.ckpt; continue with --resume auto"
+                                     : std::string("no step done since the start, nothing to save")));
   }
   for (auto& h : hooks_) h->after_train(*this);
 }

@@ -114,6 +114,10 @@ class Trainer {
   // Extra hooks run after the built-in ones (progress, metrics log, checkpoints), in order added.
   void add_hook(std::shared_ptr<Hook> hook);
   // Runs until total_steps() (or a stop request). Throws on a non-finite loss, naming the step.
+  // Holds <work_dir>/.lock while it runs (a second run on the folder is refused) and first removes
+  // the *.tmp.<pid> files a killed run left in the work folder and checkpoints/. On SIGINT /
+  // SIGTERM it finishes the current step, runs the hooks' on_interrupt (a checkpoint is saved)
+  // and throws io::Interrupted (limoe/io/interrupt.h); docs/reliability.md section 5.
   void train();
   // Ends the run after the current step; after_train hooks still run (and the end checkpoint).
   void request_stop() { stop_requested_ = true; }
@@ -150,6 +154,7 @@ class Trainer {
 
  private:
   void setup();
+  void remove_stale_temporaries();
   void resume_from(const std::string& path);
   StepResult run_step(TrainBatch& batch, double data_time);
 
@@ -170,6 +175,7 @@ class Trainer {
   double elapsed_before_ = 0.0;
   std::chrono::steady_clock::time_point started_;
   bool stop_requested_ = false;
+  int interrupt_signal_ = 0;  // the stop signal any rank received (set after a step)
   bool set_up_ = false;
 };
 

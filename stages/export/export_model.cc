@@ -5,10 +5,12 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <sstream>
 #include <stdexcept>
 #include <system_error>
 
 #include "backbones/frnet.h"
+#include "limoe/io/atomic_file.h"
 #include "backbones/minkunet.h"
 #include "backbones/spvcnn.h"
 #include "ops/version.h"
@@ -165,21 +167,19 @@ void save_exported(const torch::jit::Module& module, const std::string& out_path
     fs::create_directories(out.parent_path(), ec);
     if (ec) throw std::runtime_error(out_path + ": cannot create the folder: " + ec.message());
   }
-  const std::string tmp = out_path + ".tmp";
+  // Serialised in memory first, then written by the atomic writer: a full disk or a size limit
+  // fails there with the OS's reason and leaves no temporary file (LibTorch's own file writer
+  // can abort the process when a write fails inside it).
   torch::jit::ExtraFilesMap extra{{kExportMetadataFile, export_metadata(module).dump(2)}};
+  std::ostringstream buffer;
   try {
-    module.save(tmp, extra);
+    module.save(buffer, extra);
   } catch (const std::exception& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw std::runtime_error(out_path + ": cannot write the exported model: " + e.what());
+    throw std::runtime_error(out_path + ": cannot serialise the exported model: " + e.what());
   }
-  std::error_code ec;
-  fs::rename(tmp, out, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error(out_path + ": cannot move the exported model into place: " + ec.message());
-  }
+  const std::string bytes = buffer.str();
+  buffer.str(std::string());
+  io::write_file_atomically(out_path, [&](std::ostream& os) { os.write(bytes.data(), static_cast<std::streamsize>(bytes.size())); });
 }
 
 }  // namespace limoe::stages

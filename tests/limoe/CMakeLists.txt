@@ -6,10 +6,12 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_scan.cc
   data/test_splits.cc
   config/test_config.cc
+  config/test_config_values.cc
   geometry/test_camera_projection.cc
   geometry/test_image_pairing.cc
   geometry/test_superpixels.cc
   io/test_io.cc
+  io/test_reliability.cc
   io/test_resources.cc
   metrics/test_confusion.cc
 )

@@ -67,7 +67,7 @@ limoe_tool_test(eval_train ok "miou" probe --config ${PROJECT_SOURCE_DIR}/config
   --work-dir ${EVD}/probe --resume auto --quiet --set init_from=null --set data.train.root=${EVD}/data
   --set data.val.root=${EVD}/data --set train.max_steps=2 --set train.num_workers=0)
 set_tests_properties(tool.eval_train PROPERTIES DEPENDS tool.eval_generate)
-limoe_tool_test(eval_probe ok "mIoU" eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/eval.json --confusion -q)
+limoe_tool_test(eval_probe ok "mIoU" eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/eval.json --force --confusion -q)
 add_test(NAME tool.eval_json COMMAND grep -q "\"per_class\"" ${EVD}/eval.json)
 limoe_tool_test(eval_default_data ok "from the checkpoint's config" eval --checkpoint ${EVD}/probe -q)
 limoe_tool_test(eval_missing_checkpoint fail "no/such.ckpt" eval --checkpoint ${EVD}/no/such.ckpt --data ${EVD}/data)
@@ -76,7 +76,7 @@ limoe_tool_test(eval_wrong_classes fail "19 classes" eval --checkpoint ${EVD}/pr
 limoe_tool_test(eval_bad_split fail "--split" eval --checkpoint ${EVD}/probe --data ${EVD}/data --split nope -q)
 limoe_tool_test(eval_corrupt ok "crosstalk/heavy" corrupt --input ${EVD}/data --sequences all --output ${EVD}/corrupt
   --corruptions beam_missing crosstalk --benchmark nuscenes-c)
-limoe_tool_test(eval_robustness ok "mCE" eval --checkpoint ${EVD}/probe --robustness ${EVD}/corrupt --out ${EVD}/robust.json -q)
+limoe_tool_test(eval_robustness ok "mCE" eval --checkpoint ${EVD}/probe --robustness ${EVD}/corrupt --out ${EVD}/robust.json --force -q)
 limoe_tool_test(infer_folder ok "_error.png" infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne
   --out ${EVD}/infer --ply --bev --bev-range 40)
 limoe_tool_test(infer_missing fail "no_such.bin" infer --checkpoint ${EVD}/probe --input ${EVD}/no_such.bin --out ${EVD}/infer2)
@@ -123,3 +123,105 @@ limoe_tool_test(cml_bad_key fail "cml.no_such_key" cml -c ${PROJECT_SOURCE_DIR}/
   -w ${SCRATCH}/cml_bad --set cml.no_such_key=1)
 limoe_tool_test(sms_bad_key fail "model.moe.stratgy" sms -c ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic.json
   -w ${SCRATCH}/sms_bad --set model.moe.stratgy=\"add\")
+
+# --- reliability (docs/reliability.md): outputs never replace inputs, numeric options, one error
+# path, config values, faults of a training run. Each message names the file, key or argument.
+set(REL ${SCRATCH}/reliability)
+set(PROBE_CFG ${PROJECT_SOURCE_DIR}/configs/probe_minkunet34-tiny_linear-tiny_synthetic.json)
+# 1. outputs never replace inputs (the tiny probe of the eval tests is the input checkpoint)
+limoe_tool_test(out_export_over_checkpoint fail "--out ${EVD}/probe/checkpoints/last.ckpt: is the input file given by --checkpoint"
+  export --checkpoint ${EVD}/probe --out ${EVD}/probe/checkpoints/last.ckpt)
+add_test(NAME tool.out_copy_checkpoint COMMAND ${CMAKE_COMMAND} -E copy ${EVD}/probe/checkpoints/last.ckpt ${REL}/other.ckpt)
+limoe_tool_test(out_export_over_other_checkpoint fail "is a training checkpoint; outputs never replace checkpoints"
+  export --checkpoint ${EVD}/probe --out ${REL}/other.ckpt --force)
+limoe_tool_test(out_export_ok ok "exported" export --checkpoint ${EVD}/probe --out ${REL}/model.pt --force)
+limoe_tool_test(out_export_exists fail "--out ${REL}/model.pt: the file exists; add --force"
+  export --checkpoint ${EVD}/probe --out ${REL}/model.pt)
+limoe_tool_test(out_eval_over_checkpoint fail "given by --checkpoint"
+  eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/probe/checkpoints/last.ckpt -q)
+limoe_tool_test(out_eval_inside_data fail "--out ${EVD}/data/eval.json: is the input folder (or inside it) given by --data"
+  eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/data/eval.json -q)
+limoe_tool_test(out_eval_exists fail "--out ${EVD}/eval.json: the file exists; add --force"
+  eval --checkpoint ${EVD}/probe --data ${EVD}/data --out ${EVD}/eval.json -q)
+limoe_tool_test(out_infer_over_input fail "given by --input"
+  infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne --out ${EVD}/data/sequences/00/velodyne)
+limoe_tool_test(out_infer_over_labels fail "given by --input (its labels/ folder)"
+  infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne --out ${EVD}/data/sequences/00/labels)
+limoe_tool_test(out_infer_beside_scan fail "given by --input (the folder of the scan)"
+  infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne/000000.bin --out ${EVD}/data/sequences/00/velodyne)
+limoe_tool_test(out_infer_foreign fail "--out ${EVD}/probe: the folder is not empty and is not an earlier output of limoe_train infer"
+  infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne --out ${EVD}/probe)
+limoe_tool_test(out_corrupt_into_input fail "--output ${EVD}/data/c: is the input folder (or inside it) given by --input"
+  corrupt --input ${EVD}/data --sequences all --output ${EVD}/data/c --corruptions fog)
+limoe_tool_test(out_corrupt_foreign fail "no corruptions.json in it"
+  corrupt --input ${EVD}/data --sequences all --output ${EVD}/probe --corruptions fog)
+limoe_tool_test(out_generate_foreign fail "--out ${EVD}/probe: the folder is not empty and is not an earlier `limoe_train generate` output"
+  generate --out ${EVD}/probe --scans 1)
+limoe_tool_test(out_bench_foreign fail "--out ${EVD}/probe: the folder is not empty"
+  bench data --out ${EVD}/probe --scans 1)
+set_tests_properties(tool.out_export_over_checkpoint tool.out_copy_checkpoint tool.out_export_ok tool.out_eval_over_checkpoint
+  tool.out_eval_inside_data tool.out_infer_over_input tool.out_infer_over_labels tool.out_infer_beside_scan
+  tool.out_infer_foreign tool.out_corrupt_into_input tool.out_corrupt_foreign tool.out_generate_foreign tool.out_bench_foreign
+  PROPERTIES DEPENDS tool.eval_train)
+set_tests_properties(tool.out_export_over_other_checkpoint PROPERTIES DEPENDS tool.out_copy_checkpoint)
+set_tests_properties(tool.out_export_exists PROPERTIES DEPENDS tool.out_export_ok)
+set_tests_properties(tool.out_eval_exists PROPERTIES DEPENDS tool.eval_probe)
+# generate over an earlier generate output replaces it whole (3 scans, then 1: inspect sees 1)
+limoe_tool_test(out_generate_first ok "wrote 3" generate --out ${REL}/gen --scans 3 --azimuth-steps 240 --cameras 0)
+limoe_tool_test(out_generate_replace ok "replacing the earlier generate output" generate --out ${REL}/gen --scans 1
+  --azimuth-steps 240 --cameras 0)
+limoe_tool_test(out_generate_replaced ok "\"scans\": 1" inspect ${REL}/gen --json)
+set_tests_properties(tool.out_generate_replace PROPERTIES DEPENDS tool.out_generate_first)
+set_tests_properties(tool.out_generate_replaced PROPERTIES DEPENDS tool.out_generate_replace)
+
+# 2. numeric options: ranges, 64-bit overflow, floats for integers, non-finite numbers (usage errors: exit 2)
+limoe_tool_test(threads_too_many exit:2 "--threads: Value 100000 not in range" --threads 100000 info)
+limoe_tool_test(threads_negative exit:2 "--threads" --threads -1 info)
+limoe_tool_test(threads_clamped ok "cores; using" --threads 4096 info)
+limoe_tool_test(workers_overflow exit:2 "--workers" corrupt --list --workers 99999999999999999999)
+limoe_tool_test(max_scans_overflow exit:2 "--max-scans: the integer 99999999999999999999 does not fit in 64 bits"
+  eval --checkpoint x --max-scans 99999999999999999999)
+limoe_tool_test(scans_float exit:2 "--scans" generate --out ${REL}/x --scans 2.5)
+limoe_tool_test(seed_negative exit:2 "--seed: expected a non-negative integer" generate --out ${REL}/x --seed -1)
+limoe_tool_test(bev_resolution_zero exit:2 "--bev-resolution" infer -c x -i y -o z --bev-resolution 0)
+limoe_tool_test(bev_range_nan exit:2 "--bev-range" infer -c x -i y -o z --bev-range nan)
+limoe_tool_test(bev_too_large fail "--bev-range 10000.000000 / --bev-resolution 0.001000"
+  infer --checkpoint ${EVD}/probe --input ${EVD}/data/sequences/00/velodyne --out ${REL}/bev --bev --bev-range 10000 --bev-resolution 0.001)
+set_tests_properties(tool.bev_too_large PROPERTIES DEPENDS tool.eval_train)
+limoe_tool_test(nproc_huge exit:2 "--nproc" pretrain -c x --nproc 100000)
+
+# 3. one error path: "limoe_train <subcommand>: <message>", exit 1 (usage: 2); no C++ backtrace
+limoe_tool_test(error_prefix exit:1 "limoe_train eval: ${EVD}/no/such.ckpt" eval --checkpoint ${EVD}/no/such.ckpt)
+limoe_tool_test(error_usage exit:2 "limoe_train generate: --out is required" generate)
+limoe_tool_test(error_nested_prefix exit:1 "limoe_train bench data: --out ${EVD}/probe" bench data --out ${EVD}/probe --scans 1)
+set_tests_properties(tool.error_nested_prefix PROPERTIES DEPENDS tool.eval_train)
+add_test(NAME tool.error_no_backtrace COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/no_backtrace.sh $<TARGET_FILE:limoe_train>
+  ${EVD}/probe ${REL}/no_backtrace)
+set_tests_properties(tool.error_no_backtrace PROPERTIES DEPENDS tool.eval_train)
+
+# 4. config values (files under tests/tools/configs/)
+set(BADCFG ${CMAKE_CURRENT_SOURCE_DIR}/configs)
+limoe_tool_test(config_lr_overflow fail "lr_overflow.json: optimizer.lr: the number 1e999 is too large for a double"
+  models --config ${BADCFG}/lr_overflow.json)
+limoe_tool_test(config_set_overflow fail "--set optimizer.lr=1e999: the number 1e999 is too large"
+  probe --config ${PROBE_CFG} --set optimizer.lr=1e999 -w ${REL}/cfg)
+limoe_tool_test(config_duplicate_key fail "duplicate_key.json: model.backbone.width: the key \"width\" is given twice"
+  models --config ${BADCFG}/duplicate_key.json)
+limoe_tool_test(config_float_batch fail "train.batch_size: expected an integer, got 2.5"
+  probe --config ${PROBE_CFG} --set train.batch_size=2.5 -w ${REL}/cfg)
+limoe_tool_test(config_workers_overflow fail "train.num_workers: the integer 99999999999 is outside"
+  probe --config ${PROBE_CFG} --set train.num_workers=99999999999 -w ${REL}/cfg)
+limoe_tool_test(config_unknown_expert fail "model.use_experts: \"nope\" is not defined in model.experts (defined there:"
+  cml -c ${PROJECT_SOURCE_DIR}/configs/cml_minkunet34-tiny_moe-tiny_synthetic.json -w ${REL}/cfg
+  --set "model.use_experts=[\"nope\",\"range\"]")
+limoe_tool_test(config_percent_no_batch fail "fewer than one batch of 2 (train.batch_size 2 x 1 rank(s)); allowed: train.batch_size <= 1"
+  probe --config ${PROBE_CFG} -w ${REL}/percent --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val=null --set data.train.percent=1 --set train.num_workers=0)
+set_tests_properties(tool.config_percent_no_batch PROPERTIES DEPENDS tool.eval_train)
+
+# 5. faults of a training run (tests/tools/fault_tests.sh)
+foreach(scenario lock sigterm sigint kill9 enospc export_full)
+  add_test(NAME tool.fault_${scenario} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_tests.sh $<TARGET_FILE:limoe_train>
+    ${PROBE_CFG} ${EVD}/data ${REL}/faults ${scenario})
+  set_tests_properties(tool.fault_${scenario} PROPERTIES TIMEOUT 600 DEPENDS tool.eval_train)
+endforeach()
