@@ -4,6 +4,7 @@
 // exit 1 (2 for usage errors, 128 + signal for a run stopped by SIGINT / SIGTERM).
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <exception>
 #include <iostream>

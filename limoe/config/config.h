@@ -123,12 +123,14 @@ std::string ConfigObject::number_problem(const Json& v) {
       if (!(d >= static_cast<double>(L::min()) && d < static_cast<double>(L::max()) + 1.0))
         return "the integer " + v.dump() + " is outside " + range;
     } else if (v.is_number_unsigned()) {
-      if (v.get<uint64_t>() > static_cast<uint64_t>(L::max())) return "the integer " + v.dump() + " is outside " + range;
+      if constexpr (sizeof(T) < sizeof(uint64_t) || std::is_signed_v<T>) {
+        if (v.get<uint64_t>() > static_cast<uint64_t>(L::max())) return "the integer " + v.dump() + " is outside " + range;
+      }
     } else if (v.is_number_integer()) {
       const int64_t n = v.get<int64_t>();
       if constexpr (std::is_unsigned_v<T>) {
         if (n < 0) return "expected a non-negative integer, got " + v.dump();
-      } else {
+      } else if constexpr (sizeof(T) < sizeof(int64_t)) {
         if (n < static_cast<int64_t>(L::min()) || n > static_cast<int64_t>(L::max()))
           return "the integer " + v.dump() + " is outside " + range;
       }

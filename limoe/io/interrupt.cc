@@ -14,7 +14,7 @@ volatile sig_atomic_t g_signal = 0;
 std::atomic<int> g_depth{0};
 struct sigaction g_old_int, g_old_term;
 
-extern "C" void on_stop_signal(int sig) {
+void on_stop_signal(int sig) {
   g_signal = sig;
   static const char msg[] =
       "\nlimoe_train: stopping after the current step and saving a checkpoint (signal again to stop at once)\n";

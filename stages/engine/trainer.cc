@@ -291,7 +291,7 @@ void Trainer::remove_stale_temporaries() {
   // here now (this run holds the folder's lock), so none of them is in use.
   int64_t bytes = 0;
   std::vector<std::string> removed;
-  for (const fs::path dir : {fs::path(opts_.work_dir), fs::path(checkpoint_dir())}) {
+  for (const fs::path& dir : {fs::path(opts_.work_dir), fs::path(checkpoint_dir())}) {
     std::error_code ec;
     if (!fs::is_directory(dir, ec)) continue;
     for (const auto& e : fs::directory_iterator(dir, ec)) {

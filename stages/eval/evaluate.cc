@@ -311,7 +311,7 @@ RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::strin
     if (!fs::is_directory(set.root)) continue;
     EvalData d;
     d.spec.root = set.root;
-    d.spec.layout = layout == "nuscenes" ? "nuscenes" : is_flat_kitti(set.root) ? "auto" : "kitti";
+    d.spec.layout = layout == "nuscenes" ? "nuscenes" : data::is_flat_kitti_layout(set.root) ? "auto" : "kitti";
     d.spec.label_map = label_map;
     d.spec.version = m.value("version", std::string());
     d.max_scans = clean.max_scans;

@@ -170,19 +170,19 @@ set_tests_properties(tool.out_eval_exists PROPERTIES DEPENDS tool.eval_probe)
 limoe_tool_test(out_generate_first ok "wrote 3" generate --out ${REL}/gen --scans 3 --azimuth-steps 240 --cameras 0)
 limoe_tool_test(out_generate_replace ok "replacing the earlier generate output" generate --out ${REL}/gen --scans 1
   --azimuth-steps 240 --cameras 0)
-limoe_tool_test(out_generate_replaced ok "\"scans\": 1" inspect ${REL}/gen --json)
+limoe_tool_test(out_generate_replaced ok "\"scans\": 1" inspect ${REL}/gen --cameras none --json)
 set_tests_properties(tool.out_generate_replace PROPERTIES DEPENDS tool.out_generate_first)
 set_tests_properties(tool.out_generate_replaced PROPERTIES DEPENDS tool.out_generate_replace)
 
 # 2. numeric options: ranges, 64-bit overflow, floats for integers, non-finite numbers (usage errors: exit 2)
 limoe_tool_test(threads_too_many exit:2 "--threads: Value 100000 not in range" --threads 100000 info)
-limoe_tool_test(threads_negative exit:2 "--threads" --threads -1 info)
+limoe_tool_test(threads_negative exit:2 "--threads" --threads=-1 info)
 limoe_tool_test(threads_clamped ok "cores; using" --threads 4096 info)
 limoe_tool_test(workers_overflow exit:2 "--workers" corrupt --list --workers 99999999999999999999)
 limoe_tool_test(max_scans_overflow exit:2 "--max-scans: the integer 99999999999999999999 does not fit in 64 bits"
   eval --checkpoint x --max-scans 99999999999999999999)
 limoe_tool_test(scans_float exit:2 "--scans" generate --out ${REL}/x --scans 2.5)
-limoe_tool_test(seed_negative exit:2 "--seed: expected a non-negative integer" generate --out ${REL}/x --seed -1)
+limoe_tool_test(seed_negative exit:2 "--seed: expected a non-negative integer" generate --out ${REL}/x --seed=-1)
 limoe_tool_test(bev_resolution_zero exit:2 "--bev-resolution" infer -c x -i y -o z --bev-resolution 0)
 limoe_tool_test(bev_range_nan exit:2 "--bev-range" infer -c x -i y -o z --bev-range nan)
 limoe_tool_test(bev_too_large fail "--bev-range 10000.000000 / --bev-resolution 0.001000"

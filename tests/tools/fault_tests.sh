@@ -10,11 +10,14 @@ BIN=$1 CONFIG=$2 DATA=$3 SCRATCH=$4 SCENARIO=$5
 WORK=$SCRATCH/$SCENARIO
 rm -rf "$WORK"
 mkdir -p "$WORK"
+# Runs still alive when the script ends (a failed check) are killed by pid.
+trap 'p=$(jobs -p); [ -n "$p" ] && kill -KILL $p 2>/dev/null' EXIT
 fail() { echo "FAIL ($SCENARIO): $*"; for f in "$WORK"/*.log; do [ -f "$f" ] && { echo "--- $f"; tail -20 "$f"; }; done; exit 1; }
 
-# A long probe run (stopped by the test); extra arguments go last.
+# A long probe run (stopped by the test); extra arguments go last. It execs, so call it in a
+# subshell, "(train ...) &": then $! is limoe_train itself, which the signals must reach.
 train() {
-  "$BIN" --threads 1 probe --config "$CONFIG" --work-dir "$WORK/run" --quiet --set init_from=null \
+  exec "$BIN" --threads 1 probe --config "$CONFIG" --work-dir "$WORK/run" --quiet --set init_from=null \
     --set data.train.root="$DATA" --set data.val=null --set train.max_steps=100000 --set train.num_workers=0 \
     --set train.log_every=1 --set train.checkpoint.every=0 "$@"
 }
@@ -39,10 +42,10 @@ stop_with() {
 
 case $SCENARIO in
   lock)
-    train > "$WORK/a.log" 2>&1 &
+    (train) > "$WORK/a.log" 2>&1 &
     A=$!
     wait_steps 1 || fail "the first run made no step"
-    train --resume auto > "$WORK/b.log" 2>&1
+    (train --resume auto) > "$WORK/b.log" 2>&1
     rc=$?
     [ $rc -ne 0 ] || fail "a second run on the same work folder was accepted"
     grep -q "another training run is using this folder" "$WORK/b.log" || fail "the refusal does not say why"
@@ -53,7 +56,7 @@ case $SCENARIO in
   sigterm | sigint)
     SIG=TERM CODE=143
     [ "$SCENARIO" = sigint ] && SIG=INT CODE=130
-    train > "$WORK/a.log" 2>&1 &
+    (train) > "$WORK/a.log" 2>&1 &
     A=$!
     wait_steps 2 || fail "the run made no step"
     stop_with $SIG $A
@@ -63,7 +66,7 @@ case $SCENARIO in
     [ -e "$WORK/run/checkpoints/last.ckpt" ] || fail "no last.ckpt after SIG$SIG"
     ls "$WORK"/run/checkpoints/*.tmp.* 2>/dev/null && fail "temporary files left"
     # --resume auto continues from that checkpoint
-    train --resume auto > "$WORK/b.log" 2>&1 &
+    (train --resume auto) > "$WORK/b.log" 2>&1 &
     B=$!
     wait_text "$WORK/b.log" "resumed from" || fail "the second run did not resume"
     stop_with $SIG $B
@@ -71,18 +74,18 @@ case $SCENARIO in
     [ $rc -eq $CODE ] || fail "the resumed run: exit $rc after SIG$SIG, expected $CODE"
     ;;
   kill9)
-    train > "$WORK/a.log" 2>&1 &
+    (train) > "$WORK/a.log" 2>&1 &
     A=$!
     wait_steps 2 || fail "the run made no step"
     stop_with TERM $A   # a checkpoint to resume from
-    train --resume auto --set train.checkpoint.every=1 > "$WORK/b.log" 2>&1 &
+    (train --resume auto --set train.checkpoint.every=1) > "$WORK/b.log" 2>&1 &
     B=$!
     wait_text "$WORK/b.log" "resumed from" || fail "the second run did not resume"
     sleep 1
     stop_with KILL $B
     # What a kill during a save leaves (made by hand so the test does not depend on timing):
     head -c 100000 /dev/urandom > "$WORK/run/checkpoints/step_99999999.ckpt.tmp.4242"
-    train --resume auto > "$WORK/c.log" 2>&1 &
+    (train --resume auto) > "$WORK/c.log" 2>&1 &
     C=$!
     wait_text "$WORK/c.log" "resumed from" || fail "no resume after kill -9"
     stop_with TERM $C
@@ -91,7 +94,7 @@ case $SCENARIO in
     [ -e "$WORK/run/checkpoints/step_99999999.ckpt.tmp.4242" ] && fail "the stale temporary file is still there"
     ;;
   enospc)
-    train > "$WORK/a.log" 2>&1 &
+    (train) > "$WORK/a.log" 2>&1 &
     A=$!
     wait_steps 2 || fail "the run made no step"
     stop_with TERM $A
@@ -111,13 +114,13 @@ case $SCENARIO in
     [ "$(readlink "$WORK/run/checkpoints/last.ckpt")" = "$before" ] || fail "last.ckpt moved"
     [ "$(md5sum < "$WORK/run/checkpoints/$before")" = "$sum_before" ] || fail "the previous checkpoint changed"
     # ... and it still loads: the run resumes from it
-    train --resume auto > "$WORK/c.log" 2>&1 &
+    (train --resume auto) > "$WORK/c.log" 2>&1 &
     C=$!
     wait_text "$WORK/c.log" "resumed from" || fail "no resume from the kept checkpoint"
     stop_with TERM $C
     ;;
   export_full)
-    train > "$WORK/a.log" 2>&1 &
+    (train) > "$WORK/a.log" 2>&1 &
     A=$!
     wait_steps 1 || fail "the run made no step"
     stop_with TERM $A

@@ -16,4 +16,6 @@ grep -qE "frame #0|Exception raised from" <<<"$out" && { echo "FAIL: the C++ bac
 grep -q "^limoe_train infer: " <<<"$out" || { echo "FAIL: no 'limoe_train infer: ' paragraph"; exit 1; }
 dbg=$("$BIN" --debug infer --checkpoint "$CKPT" --input "$DIR/scans" --out "$DIR/pred" 2>&1)
 echo "--- with --debug:"; echo "$dbg" | head -8
+# The voxelizer refuses the coordinates with a c10 error: --debug shows its backtrace.
+grep -q "Exception raised from" <<<"$dbg" || { echo "FAIL: --debug did not keep the backtrace"; exit 1; }
 exit 0
