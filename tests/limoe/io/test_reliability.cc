@@ -128,6 +128,8 @@ TEST_CASE("one DirLock per folder: the second is refused naming the owner, the l
 }
 
 TEST_CASE("InterruptGuard records SIGINT / SIGTERM instead of dying, and restores the handlers", "[io][reliability]") {
+  struct sigaction before {};
+  sigaction(SIGTERM, nullptr, &before);  // Catch installs its own handler: that one comes back
   {
     io::InterruptGuard guard;
     CHECK(io::InterruptGuard::pending() == 0);
@@ -136,7 +138,7 @@ TEST_CASE("InterruptGuard records SIGINT / SIGTERM instead of dying, and restore
   }
   struct sigaction now {};
   sigaction(SIGTERM, nullptr, &now);
-  CHECK(now.sa_handler == SIG_DFL);
+  CHECK(now.sa_handler == before.sa_handler);
   const io::Interrupted e(SIGINT, "x");
   CHECK(e.exit_code() == 130);
   CHECK(io::signal_name(SIGTERM) == "SIGTERM");
