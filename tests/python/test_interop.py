@@ -164,6 +164,26 @@ def check_finetune_from_converted(tool, work, ckpt, source_dir):
     return ok
 
 
+def check_eval_infer(tool, work, fixtures, ckpt, scan_dir):
+    """eval and infer take a converted checkpoint like any segmentor of ours."""
+    d = os.path.join(work, "eval_infer")
+    if os.path.isdir(d):
+        import shutil
+        shutil.rmtree(d)
+    os.makedirs(d)
+    scan = os.path.join(scan_dir, "scan.bin")  # the cropped KITTI scan check_case wrote
+    run([tool, "infer", "--checkpoint", ckpt, "--input", scan, "--out", os.path.join(d, "infer")])
+    labels = [f for f in os.listdir(os.path.join(d, "infer")) if f.endswith(".label")]
+    n = os.path.getsize(scan) // 16
+    ok = len(labels) == 1 and os.path.getsize(os.path.join(d, "infer", labels[0])) == 4 * n
+    out = run([tool, "eval", "--checkpoint", ckpt, "--data", os.path.join(fixtures, "squeezesegv3/sample_data"),
+               "--label-dir", "velodyne", "--max-scans", "1", "--quiet", "--out", os.path.join(d, "eval.json")])
+    miou = json.load(open(os.path.join(d, "eval.json"))).get("miou")
+    ok = ok and miou is not None
+    print(f"infer and eval of a converted checkpoint: {'ran' if ok else 'FAILED'} (mIoU of the random-weight net {miou})")
+    return ok
+
+
 def check_wrong_files(tool, work, refs):
     """Another net's file, or a wrong dataset: one error naming the file and the key; nothing written."""
     ok = True
@@ -219,6 +239,8 @@ def main():
             failures.append("python reader")
         if not check_finetune_from_converted(tool, work, ckpt, source_dir):
             failures.append("finetune from converted")
+        if not reuse and not check_eval_infer(tool, work, fixtures, ckpt, refs["minkunet34-kitti"]):
+            failures.append("eval/infer of converted")
     if all(k in refs for k in ("minkunet34-kitti", "spvcnn34-kitti", "frnet-kitti")) and not check_wrong_files(tool, work, refs):
         failures.append("wrong files")
     if failures:
