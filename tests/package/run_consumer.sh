@@ -14,6 +14,9 @@ cmake -S "$src" -B "$scratch/consumer-build" -G Ninja -DCMAKE_BUILD_TYPE=Release
   { cat "$scratch/configure.log"; exit 1; }
 cmake --build "$scratch/consumer-build" > "$scratch/build.log" || { tail -40 "$scratch/build.log"; exit 1; }
 # The consumer must run from the install alone: its ops library comes from the prefix.
-ldd "$scratch/consumer-build/limoe_consumer" | grep -q "$scratch/prefix/lib/liblimoe_ops.so" ||
-  { echo "consumer does not load liblimoe_ops.so from the install prefix:"; ldd "$scratch/consumer-build/limoe_consumer"; exit 1; }
+# ldd's output is captured first: `ldd | grep -q` under pipefail fails at random, because grep
+# quits at the first match and ldd then dies of SIGPIPE while still writing.
+libs=$(ldd "$scratch/consumer-build/limoe_consumer")
+grep -qF "$scratch/prefix/lib/liblimoe_ops.so" <<< "$libs" ||
+  { echo "consumer does not load liblimoe_ops.so from the install prefix:"; echo "$libs"; exit 1; }
 "$scratch/consumer-build/limoe_consumer"
