@@ -18,6 +18,7 @@ option(LIMOE_WERROR "Treat warnings in our own code as errors" ON)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(LimoeCompilerSettings)
 include(LimoeDependencies)
+include(LimoeUnity)
 
 # Where the real sample scans live (docs/fixtures.md): -DLIMOE_FIXTURES_DIR=..., else the
 # LIMOE_FIXTURES_DIR environment variable, else ../shared/fixtures beside the project. Tests that
@@ -50,3 +51,6 @@ if(LIMOE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# Batch every target's sources into unity translation units (cmake/LimoeUnity.cmake).
+limoe_unity_all(${PROJECT_SOURCE_DIR})

@@ -13,7 +13,7 @@
 namespace limoe::backbones {
 
 namespace {
-const char* kSource = "backbone config";
+const char* kFrnetConfigSource = "backbone config";
 
 std::vector<int64_t> scaled(const std::vector<int64_t>& v, double w) {
   std::vector<int64_t> r;
@@ -57,7 +57,7 @@ at::Tensor point_to_pixel(const at::Tensor& feats, const PixelIndex& p, int64_t 
 }  // namespace
 
 RangeViewOptions RangeViewOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
-  config::ConfigObject c(j, json_path, kSource);
+  config::ConfigObject c(j, json_path, kFrnetConfigSource);
   RangeViewOptions o;
   o.height = c.get<int64_t>("height", o.height);
   o.width = c.get<int64_t>("width", o.width);
@@ -76,7 +76,7 @@ RangeViewOptions RangeViewOptions::from_json(const nlohmann::json& j, const std:
 }
 
 FRNetOptions FRNetOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
-  config::ConfigObject c(j, json_path, kSource);
+  config::ConfigObject c(j, json_path, kFrnetConfigSource);
   FRNetOptions o;
   o.in_channels(c.get<int64_t>("in_channels", o.in_channels()));
   o.encoder_channels(c.get<std::vector<int64_t>>("encoder_channels", o.encoder_channels()));
@@ -96,7 +96,7 @@ FRNetOptions FRNetOptions::from_json(const nlohmann::json& j, const std::string&
   try {
     o.validate();
   } catch (const std::exception& e) {
-    throw std::runtime_error(std::string(kSource) + ": " + json_path + ": " + e.what());
+    throw std::runtime_error(std::string(kFrnetConfigSource) + ": " + json_path + ": " + e.what());
   }
   return o;
 }

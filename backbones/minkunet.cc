@@ -11,7 +11,7 @@
 namespace limoe::backbones {
 
 namespace {
-const char* kSource = "backbone config";
+const char* kMinkunetConfigSource = "backbone config";
 }
 
 MinkUNetOptions MinkUNetOptions::read(config::ConfigObject& c) {
@@ -31,13 +31,13 @@ MinkUNetOptions MinkUNetOptions::read(config::ConfigObject& c) {
   try {
     o.validate();
   } catch (const std::exception& e) {
-    throw std::runtime_error(std::string(kSource) + ": " + c.path() + ": " + e.what());
+    throw std::runtime_error(std::string(kMinkunetConfigSource) + ": " + c.path() + ": " + e.what());
   }
   return o;
 }
 
 MinkUNetOptions MinkUNetOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
-  config::ConfigObject c(j, json_path, kSource);
+  config::ConfigObject c(j, json_path, kMinkunetConfigSource);
   MinkUNetOptions o = read(c);
   c.finish();
   return o;

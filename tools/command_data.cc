@@ -17,6 +17,7 @@
 #include "limoe/io/progress.h"
 #include "tools/commands.h"
 #include "tools/data_commands.h"
+#include "limoe/io/strings.h"
 
 namespace limoe::tools {
 namespace {
@@ -86,10 +87,6 @@ void print_pretty(const Summary& s) {
   for (const auto& [name, n] : s.camera_points)
     std::cout << "camera " << std::left << std::setw(16) << name << std::right << s.camera_sizes.at(name)
               << "  points inside (depth > 1 m): " << n << "\n";
-}
-
-bool ends_with(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 constexpr const char* kGenerator = "limoe_train generate";
@@ -188,8 +185,8 @@ void run_inspect(const InspectArgs& a) {
   s.path = a.path;
   if (std::filesystem::is_regular_file(a.path)) {
     // A single scan file: points only (no labels or calibration without the dataset around it).
-    data::Scan scan = ends_with(a.path, ".pcd.bin") ? data::read_nuscenes_pcd_bin(a.path) : data::read_kitti_scan(a.path);
-    s.layout = ends_with(a.path, ".pcd.bin") ? "nuscenes scan file" : "kitti scan file";
+    data::Scan scan = limoe::io::ends_with(a.path, ".pcd.bin") ? data::read_nuscenes_pcd_bin(a.path) : data::read_kitti_scan(a.path);
+    s.layout = limoe::io::ends_with(a.path, ".pcd.bin") ? "nuscenes scan file" : "kitti scan file";
     add_scan(s, scan, 0);
   } else {
     data::DatasetSpec spec;

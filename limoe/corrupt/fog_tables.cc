@@ -7,11 +7,10 @@
 #include <mutex>
 #include <stdexcept>
 
+#include "limoe/corrupt/constants.h"
+
 namespace limoe::corrupt {
 namespace {
-
-constexpr double kSpeedOfLight = 299792458.0;  // m/s
-constexpr double kPi = 3.14159265358979323846;
 
 // Composite Simpson of f over [a, b] with an even number of intervals.
 template <typename F>

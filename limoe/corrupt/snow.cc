@@ -9,13 +9,11 @@
 #include "limoe/corrupt/laser_model.h"
 #include "limoe/corrupt/random.h"
 #include "limoe/corrupt/snow_particles.h"
+#include "limoe/corrupt/constants.h"
 
 namespace limoe::corrupt {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTwoPi = 2.0 * kPi;
-constexpr double kSpeedOfLight = 299792458.0;
 constexpr double kBinsPerMetre = 10.0;  // 10 cm echo discretisation
 
 double overlap_xi(double r) { return r <= 0.9 ? 0.0 : r >= 1.0 ? 1.0 : (r - 0.9) / 0.1; }

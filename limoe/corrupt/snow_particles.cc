@@ -11,12 +11,11 @@
 #include <tuple>
 
 #include "limoe/corrupt/random.h"
+#include "limoe/corrupt/constants.h"
 
 namespace limoe::corrupt {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTwoPi = 2.0 * kPi;
 constexpr double kMaxDiameterMm = 20.0;
 constexpr double kCell = 0.02;  // >= the largest possible disk diameter, so 3x3 cells suffice
 

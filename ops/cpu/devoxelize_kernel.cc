@@ -17,18 +17,18 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::devoxelize";
+constexpr const char* kDevoxelizeOp = "limoe::devoxelize";
 
 std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_coords,
                                                           const at::Tensor& points,
                                                           const at::Tensor& batch,
                                                           at::ScalarType weight_dtype) {
-  detail::check_coords(voxel_coords, kOp, "voxel_coords");
-  detail::check_shape(points, kOp, "points", {-1, 3});
-  detail::check_floating(points, kOp, "points");
+  detail::check_coords(voxel_coords, kDevoxelizeOp, "voxel_coords");
+  detail::check_shape(points, kDevoxelizeOp, "points", {-1, 3});
+  detail::check_floating(points, kDevoxelizeOp, "points");
   const int64_t n = points.size(0);
-  detail::check_shape(batch, kOp, "batch", {n});
-  detail::check_dtype(batch, kOp, "batch", at::kLong);
+  detail::check_shape(batch, kDevoxelizeOp, "batch", {n});
+  detail::check_dtype(batch, kDevoxelizeOp, "batch", at::kLong);
   at::Tensor neighbours = at::empty({n, 8}, at::kInt);
   at::Tensor weights = at::empty({n, 8}, at::TensorOptions().dtype(weight_dtype));
   if (n == 0) return {neighbours, weights};
@@ -39,7 +39,7 @@ std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_co
   hash::CoordHashTable table(
       m, detail::scratch_bytes(detail::ScratchSlot::kHashInput, hash::CoordHashTable::storage_bytes(m)), false);
   detail::clear_parallel(table);
-  detail::fill_coord_table(table, voxel_coords.data_ptr<int32_t>(), m, kOp, "voxel_coords");
+  detail::fill_coord_table(table, voxel_coords.data_ptr<int32_t>(), m, kDevoxelizeOp, "voxel_coords");
 
   const at::Tensor pts = points.contiguous();
   int32_t* nb = neighbours.data_ptr<int32_t>();
@@ -89,9 +89,9 @@ std::tuple<at::Tensor, at::Tensor> devoxelize_weights(const at::Tensor& voxel_co
     });
     const int64_t bad = first_bad.load();
     if (bad < n) {
-      TORCH_CHECK(hash::batch_fits(b[bad]), kOp, ": batch row ", bad, ": ",
+      TORCH_CHECK(hash::batch_fits(b[bad]), kDevoxelizeOp, ": batch row ", bad, ": ",
                   hash::describe_unpackable(0, b[bad]));
-      TORCH_CHECK(false, kOp, ": points row ", bad, " is not finite (", p[3 * bad], ", ",
+      TORCH_CHECK(false, kDevoxelizeOp, ": points row ", bad, " is not finite (", p[3 * bad], ", ",
                   p[3 * bad + 1], ", ", p[3 * bad + 2], ")");
     }
   });
@@ -130,10 +130,10 @@ at::Tensor devoxelize_apply(const at::Tensor& voxel_feats, const at::Tensor& nei
 std::tuple<at::Tensor, at::Tensor, at::Tensor> devoxelize_forward_cpu(
     const at::Tensor& voxel_feats, const at::Tensor& voxel_coords, const at::Tensor& points,
     const at::Tensor& batch) {
-  detail::check_shape(voxel_feats, kOp, "voxel_feats", {-1, -1});
-  detail::check_floating(voxel_feats, kOp, "voxel_feats");
-  detail::check_coords(voxel_coords, kOp, "voxel_coords");
-  TORCH_CHECK(voxel_coords.size(0) == voxel_feats.size(0), kOp, ": voxel_feats has ",
+  detail::check_shape(voxel_feats, kDevoxelizeOp, "voxel_feats", {-1, -1});
+  detail::check_floating(voxel_feats, kDevoxelizeOp, "voxel_feats");
+  detail::check_coords(voxel_coords, kDevoxelizeOp, "voxel_coords");
+  TORCH_CHECK(voxel_coords.size(0) == voxel_feats.size(0), kDevoxelizeOp, ": voxel_feats has ",
               voxel_feats.size(0), " rows but voxel_coords has ", voxel_coords.size(0));
   auto [neighbours, weights] =
       devoxelize_weights(voxel_coords, points, batch, voxel_feats.scalar_type());

@@ -21,7 +21,7 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::build_kernel_map";
+constexpr const char* kKernelMapOp = "limoe::build_kernel_map";
 constexpr int64_t kChunk = 2048;  // outputs per compaction chunk (fixed: thread-independent)
 
 inline int64_t floor_div(int64_t a, int64_t b) {
@@ -269,14 +269,14 @@ void lookup_rows(const hash::CoordHashTable& table, const Geometry& g, const int
 std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
     const at::Tensor& coords, int64_t kernel, int64_t stride, int64_t dilation, bool transposed,
     const c10::optional<at::Tensor>& out_coords) {
-  TORCH_CHECK(kernel >= 1 && kernel <= 15, kOp, ": kernel must be in [1, 15], got ", kernel);
-  TORCH_CHECK(stride >= 1 && stride <= 65536, kOp, ": stride must be in [1, 65536], got ",
+  TORCH_CHECK(kernel >= 1 && kernel <= 15, kKernelMapOp, ": kernel must be in [1, 15], got ", kernel);
+  TORCH_CHECK(stride >= 1 && stride <= 65536, kKernelMapOp, ": stride must be in [1, 65536], got ",
               stride);
-  TORCH_CHECK(dilation >= 1 && dilation <= 65536, kOp,
+  TORCH_CHECK(dilation >= 1 && dilation <= 65536, kKernelMapOp,
               ": dilation must be in [1, 65536], got ", dilation);
-  const bool ascending = detail::check_coords(coords, kOp, "coords");
+  const bool ascending = detail::check_coords(coords, kKernelMapOp, "coords");
   const bool given = out_coords.has_value() && out_coords->defined();
-  TORCH_CHECK(given || !transposed || stride == 1, kOp,
+  TORCH_CHECK(given || !transposed || stride == 1, kKernelMapOp,
               ": a transposed map with stride ", stride,
               " needs out_coords (the finer coordinates it goes back to)");
   const int64_t m = coords.size(0);
@@ -284,7 +284,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
 
   at::Tensor oc;
   if (given) {
-    detail::check_coords(*out_coords, kOp, "out_coords");
+    detail::check_coords(*out_coords, kKernelMapOp, "out_coords");
     oc = *out_coords;
   } else if (stride > 1 && !transposed) {
     if (ascending && dilation == 1 && kernel <= stride && (kernel % 2 == 0 || kernel == 1))
@@ -308,7 +308,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
   hash::CoordHashTable table(
       m, detail::scratch_bytes(detail::ScratchSlot::kHashInput, hash::CoordHashTable::storage_bytes(m)), false);
   detail::clear_parallel(table);
-  detail::fill_coord_table(table, c, m, kOp, "coords");
+  detail::fill_coord_table(table, c, m, kKernelMapOp, "coords");
 
   // Submanifold maps of ascending coordinates with odd K look up only the offsets below the
   // centre: pair (o, k, i) implies (i, K^3-1-k, o), and because translation keeps the
@@ -349,7 +349,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_kernel_map_cpu(
       cnt_out[k] += n;
     }
   }
-  TORCH_CHECK(total < (int64_t{1} << 31), kOp, ": ", total,
+  TORCH_CHECK(total < (int64_t{1} << 31), kKernelMapOp, ": ", total,
               " pairs do not fit the int32 index lists");
   at::Tensor in_index = at::empty({total}, at::kInt);
   at::Tensor out_index = at::empty({total}, at::kInt);

@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>
+#include <c10/util/MathConstants.h>
 
 #include <algorithm>
 #include <atomic>
@@ -14,8 +15,7 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::range_project";
-constexpr double kPi = 3.14159265358979323846;
+constexpr const char* kRangeProjectOp = "limoe::range_project";
 
 }  // namespace
 
@@ -23,17 +23,17 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
                                                                  int64_t H, int64_t W,
                                                                  double fov_up_deg,
                                                                  double fov_down_deg) {
-  detail::check_shape(points_xyz, kOp, "points_xyz", {-1, 3});
-  detail::check_floating(points_xyz, kOp, "points_xyz");
-  TORCH_CHECK(H >= 1 && W >= 1, kOp, ": H and W must be >= 1, got H = ", H, ", W = ", W);
-  TORCH_CHECK(std::isfinite(fov_up_deg) && std::isfinite(fov_down_deg), kOp,
+  detail::check_shape(points_xyz, kRangeProjectOp, "points_xyz", {-1, 3});
+  detail::check_floating(points_xyz, kRangeProjectOp, "points_xyz");
+  TORCH_CHECK(H >= 1 && W >= 1, kRangeProjectOp, ": H and W must be >= 1, got H = ", H, ", W = ", W);
+  TORCH_CHECK(std::isfinite(fov_up_deg) && std::isfinite(fov_down_deg), kRangeProjectOp,
               ": fov_up_deg and fov_down_deg must be finite, got ", fov_up_deg, " and ",
               fov_down_deg);
   // The released code's form: pitch + |fov_down| over |fov_up| + |fov_down| (fov_down given
   // negative, e.g. -25 for SemanticKITTI).
-  const double down = std::abs(fov_down_deg) * kPi / 180.0;
-  const double fov = (std::abs(fov_up_deg) + std::abs(fov_down_deg)) * kPi / 180.0;
-  TORCH_CHECK(fov > 0, kOp, ": |fov_up_deg| + |fov_down_deg| must be > 0");
+  const double down = std::abs(fov_down_deg) * c10::pi<double>() / 180.0;
+  const double fov = (std::abs(fov_up_deg) + std::abs(fov_down_deg)) * c10::pi<double>() / 180.0;
+  TORCH_CHECK(fov > 0, kRangeProjectOp, ": |fov_up_deg| + |fov_down_deg| must be > 0");
 
   const int64_t n = points_xyz.size(0);
   at::Tensor rows = at::empty({n}, at::kLong);
@@ -59,7 +59,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
         const double dist = std::sqrt(x * x + y * y + z * z);
         // A point at the origin has no direction; pitch 0 puts it on the horizon row.
         const double pitch = dist > 0 ? std::asin(std::clamp(z / dist, -1.0, 1.0)) : 0.0;
-        const double u = 0.5 * (1.0 - std::atan2(y, x) / kPi) * static_cast<double>(W);
+        const double u = 0.5 * (1.0 - std::atan2(y, x) / c10::pi<double>()) * static_cast<double>(W);
         const double v = (1.0 - (pitch + down) / fov) * static_cast<double>(H);
         c[i] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(u)), 0, W - 1);
         // floor(v) can be far outside the image (points beyond the FoV): clamp in double first.
@@ -68,7 +68,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
       }
     });
     const int64_t bad = first_bad.load();
-    TORCH_CHECK(bad == n, kOp, ": points_xyz row ", bad, " is not finite (", p[3 * bad], ", ",
+    TORCH_CHECK(bad == n, kRangeProjectOp, ": points_xyz row ", bad, " is not finite (", p[3 * bad], ", ",
                 p[3 * bad + 1], ", ", p[3 * bad + 2], ")");
   });
   return {rows, cols, depth};

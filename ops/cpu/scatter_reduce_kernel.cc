@@ -15,7 +15,7 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::scatter_reduce";
+constexpr const char* kScatterReduceOp = "limoe::scatter_reduce";
 constexpr const char* kMaxOp = "limoe::scatter_max";
 
 void check_scatter_args(const at::Tensor& src, const at::Tensor& index, int64_t size,
@@ -75,12 +75,12 @@ std::tuple<at::Tensor, at::Tensor> scatter_max_cpu(const at::Tensor& src, const 
 
 at::Tensor scatter_reduce_cpu(const at::Tensor& src, const at::Tensor& index, int64_t size,
                               c10::string_view reduce) {
-  check_scatter_args(src, index, size, kOp);
+  check_scatter_args(src, index, size, kScatterReduceOp);
   if (reduce == "max") return std::get<0>(scatter_max_cpu(src, index, size));
-  TORCH_CHECK(reduce == "sum" || reduce == "mean", kOp,
+  TORCH_CHECK(reduce == "sum" || reduce == "mean", kScatterReduceOp,
               ": reduce must be \"sum\", \"mean\" or \"max\", got \"", std::string(reduce), "\"");
   const at::Tensor src2 = detail::as_matrix(src);
-  const detail::RowGroups g = detail::group_rows(index, size, false, kOp, "index");
+  const detail::RowGroups g = detail::group_rows(index, size, false, kScatterReduceOp, "index");
   at::Tensor out = detail::grouped_sum(src2, g, size, reduce == "mean");
   return src.dim() == 1 ? out.squeeze(1) : out;
 }

@@ -25,7 +25,7 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::sparse_conv3d_mapped";
+constexpr const char* kSparseConvOp = "limoe::sparse_conv3d_mapped";
 // Pairs per tile_fma call: 4 AVX2 tiles (6 rows) or 2 AVX-512 tiles (12 rows); 36 and 48 were
 // no faster with AVX-512.
 constexpr int64_t kGroupRows = 24;
@@ -73,17 +73,17 @@ void scan_pairs(const I* in, const I* out, const std::vector<int64_t>& start, in
 // the blocked kernels below can find a block's pairs by binary search.
 Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
                  const at::Tensor& offset_counts, int64_t num_in, int64_t num_out, bool by_out) {
-  detail::check_index_dtype(in_index, kOp, "in_index");
-  detail::check_index_dtype(out_index, kOp, "out_index");
+  detail::check_index_dtype(in_index, kSparseConvOp, "in_index");
+  detail::check_index_dtype(out_index, kSparseConvOp, "out_index");
   TORCH_CHECK(in_index.dim() == 1 && out_index.dim() == 1 &&
                   in_index.numel() == out_index.numel(),
-              kOp, ": in_index and out_index must be [P] with the same P, got ",
+              kSparseConvOp, ": in_index and out_index must be [P] with the same P, got ",
               detail::describe(in_index), " and ", detail::describe(out_index));
-  TORCH_CHECK(in_index.scalar_type() == out_index.scalar_type(), kOp,
+  TORCH_CHECK(in_index.scalar_type() == out_index.scalar_type(), kSparseConvOp,
               ": in_index and out_index must have the same dtype, got ",
               detail::describe(in_index), " and ", detail::describe(out_index));
-  detail::check_dtype(offset_counts, kOp, "offset_counts", at::kLong);
-  TORCH_CHECK(offset_counts.dim() == 1, kOp, ": offset_counts must be [K^3], got ",
+  detail::check_dtype(offset_counts, kSparseConvOp, "offset_counts", at::kLong);
+  TORCH_CHECK(offset_counts.dim() == 1, kSparseConvOp, ": offset_counts must be [K^3], got ",
               detail::describe(offset_counts));
   const int64_t p_total = in_index.numel();
   Pairs pr;
@@ -92,10 +92,10 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
   pr.start.assign(k3 + 1, 0);
   const int64_t* cp = counts.data_ptr<int64_t>();
   for (int64_t k = 0; k < k3; ++k) {
-    TORCH_CHECK(cp[k] >= 0, kOp, ": offset_counts[", k, "] = ", cp[k], " is negative");
+    TORCH_CHECK(cp[k] >= 0, kSparseConvOp, ": offset_counts[", k, "] = ", cp[k], " is negative");
     pr.start[k + 1] = pr.start[k] + cp[k];
   }
-  TORCH_CHECK(pr.start[k3] == p_total, kOp, ": offset_counts sum to ", pr.start[k3], " but ",
+  TORCH_CHECK(pr.start[k3] == p_total, kSparseConvOp, ": offset_counts sum to ", pr.start[k3], " but ",
               p_total, " pairs are given");
 
   const at::Tensor in_c = in_index.contiguous(), out_c = out_index.contiguous();
@@ -119,9 +119,9 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
   const int64_t bad = first_bad.load();
   if (bad < p_total) {
     const int64_t i = in_c[bad].item<int64_t>(), o = out_c[bad].item<int64_t>();
-    TORCH_CHECK(i >= 0 && i < num_in, kOp, ": in_index[", bad, "] = ", i,
+    TORCH_CHECK(i >= 0 && i < num_in, kSparseConvOp, ": in_index[", bad, "] = ", i,
                 " is outside [0, ", num_in, ") (rows of feats)");
-    TORCH_CHECK(false, kOp, ": out_index[", bad, "] = ", o, " is outside [0, ", num_out,
+    TORCH_CHECK(false, kSparseConvOp, ": out_index[", bad, "] = ", o, " is outside [0, ", num_out,
                 ") (num_out)");
   }
   const int32_t* s = src.data_ptr<int32_t>();
@@ -344,19 +344,19 @@ void weight_grad(const T* feats, int64_t cin, const T* grad, int64_t cout, int64
 
 void check_conv_args(const at::Tensor& feats, const at::Tensor& weight,
                      const at::Tensor& offset_counts, int64_t num_out) {
-  detail::check_shape(feats, kOp, "feats", {-1, -1});
+  detail::check_shape(feats, kSparseConvOp, "feats", {-1, -1});
   const auto dt = feats.scalar_type();
-  TORCH_CHECK(dt == at::kFloat || dt == at::kDouble || dt == at::kBFloat16, kOp,
+  TORCH_CHECK(dt == at::kFloat || dt == at::kDouble || dt == at::kBFloat16, kSparseConvOp,
               ": feats must be float32 or float64 (or bfloat16, inference only), got ",
               detail::describe(feats));
-  detail::check_shape(weight, kOp, "weight", {-1, feats.size(1), -1});
-  TORCH_CHECK(weight.scalar_type() == feats.scalar_type(), kOp, ": weight dtype ",
+  detail::check_shape(weight, kSparseConvOp, "weight", {-1, feats.size(1), -1});
+  TORCH_CHECK(weight.scalar_type() == feats.scalar_type(), kSparseConvOp, ": weight dtype ",
               weight.scalar_type(), " differs from feats dtype ", feats.scalar_type());
   TORCH_CHECK(offset_counts.defined() && offset_counts.dim() == 1 &&
                   offset_counts.size(0) == weight.size(0),
-              kOp, ": offset_counts must be [K^3 = weight.size(0) = ", weight.size(0), "], got ",
+              kSparseConvOp, ": offset_counts must be [K^3 = weight.size(0) = ", weight.size(0), "], got ",
               detail::describe(offset_counts));
-  TORCH_CHECK(num_out >= 0, kOp, ": num_out must be >= 0, got ", num_out);
+  TORCH_CHECK(num_out >= 0, kSparseConvOp, ": num_out must be >= 0, got ", num_out);
 }
 
 }  // namespace
@@ -397,10 +397,10 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv3d_mapped_backward_cpu(
     bool need_feats, bool need_weight) {
   const int64_t n = feats.size(0), cin = feats.size(1), cout = weight.size(2);
   const int64_t k3 = weight.size(0), num_out = grad_out.size(0);
-  TORCH_CHECK(feats.scalar_type() != at::kBFloat16, kOp,
+  TORCH_CHECK(feats.scalar_type() != at::kBFloat16, kSparseConvOp,
               ": bfloat16 is inference only, there is no backward");
   (void)tile_fma_isa();  // an invalid LIMOE_ISA throws here, outside any parallel region
-  TORCH_CHECK(grad_out.dim() == 2 && grad_out.size(1) == cout, kOp,
+  TORCH_CHECK(grad_out.dim() == 2 && grad_out.size(1) == cout, kSparseConvOp,
               ": grad_out must be [num_out, Cout], got ", detail::describe(grad_out));
   const at::Tensor g = grad_out.to(feats.scalar_type()).contiguous();
   const at::Tensor f = feats.contiguous(), w = weight.contiguous();

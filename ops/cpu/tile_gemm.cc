@@ -151,9 +151,9 @@ void tile_fma_any(int64_t rows, const T* const* a_rows, int64_t a_step, const T*
   if (rows <= 0 || ncols <= 0) return;
   switch (active_isa()) {
     case kAvx512:
-      detail::tile_fma_avx512(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
+      isa::tile_fma_avx512(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
       break;
-    case kAvx2: detail::tile_fma_avx2(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols); break;
+    case kAvx2: isa::tile_fma_avx2(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols); break;
     default: tile_fma_scalar(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols); break;
   }
 }
@@ -163,8 +163,8 @@ void tile_fma_outer_any(int64_t rows, int64_t ncols, int64_t kdim, const T* cons
                         const T* const* b_ptrs, T* const* c_rows) {
   if (rows <= 0 || ncols <= 0) return;
   switch (active_isa()) {
-    case kAvx512: detail::tile_fma_outer_avx512(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case kAvx2: detail::tile_fma_outer_avx2(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case kAvx512: isa::tile_fma_outer_avx512(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
+    case kAvx2: isa::tile_fma_outer_avx2(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
     default: tile_fma_outer_scalar(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows); break;
   }
 }
@@ -232,14 +232,14 @@ void tile_dot_bf16(int64_t rows, const uint16_t* const* a_rows, const uint16_t* 
                    int64_t kdim, float* const* c_rows, int64_t ncols) {
   if (rows <= 0 || ncols <= 0) return;
   if (cpu_has_bf16() && active_isa() == kAvx512)
-    detail::tile_dot_bf16_avx512(rows, a_rows, packed_b, kdim, c_rows, ncols);
+    isa::tile_dot_bf16_avx512(rows, a_rows, packed_b, kdim, c_rows, ncols);
   else
     tile_dot_bf16_scalar(rows, a_rows, packed_b, kdim, c_rows, ncols);
 }
 
 void round_to_bf16(const float* src, uint16_t* dst, int64_t n) {
   if (cpu_has_bf16() && active_isa() == kAvx512) {
-    detail::round_to_bf16_avx512(src, dst, n);
+    isa::round_to_bf16_avx512(src, dst, n);
     return;
   }
   for (int64_t i = 0; i < n; ++i) {

@@ -9,7 +9,7 @@
 #include "ops/cpu/tile_gemm.h"
 #include "ops/cpu/tile_gemm_impl.h"
 
-namespace limoe::ops::cpu::detail {
+namespace limoe::ops::cpu::isa {
 namespace {
 
 template <typename T>
@@ -208,4 +208,4 @@ void tile_fma_avx2(int64_t rows, const double* const* a_rows, int64_t a_step,
   gemm_rows(rows, a_rows, a_step, packed_b, kdim, c_rows, ncols);
 }
 
-}  // namespace limoe::ops::cpu::detail
+}  // namespace limoe::ops::cpu::isa

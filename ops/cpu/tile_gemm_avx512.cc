@@ -15,7 +15,7 @@
 #include "ops/cpu/tile_gemm.h"
 #include "ops/cpu/tile_gemm_impl.h"
 
-namespace limoe::ops::cpu::detail {
+namespace limoe::ops::cpu::isa {
 namespace {
 
 template <typename T>
@@ -272,4 +272,4 @@ void tile_fma_outer_avx512(int64_t rows, int64_t ncols, int64_t kdim,
   outer_all(rows, ncols, kdim, a_ptrs, b_ptrs, c_rows);
 }
 
-}  // namespace limoe::ops::cpu::detail
+}  // namespace limoe::ops::cpu::isa

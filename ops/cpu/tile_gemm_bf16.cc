@@ -11,7 +11,7 @@
 #include "ops/cpu/tile_gemm.h"
 #include "ops/cpu/tile_gemm_impl.h"
 
-namespace limoe::ops::cpu::detail {
+namespace limoe::ops::cpu::isa {
 namespace {
 
 constexpr int kRows = 12, kVecs = 2;  // as the fp32 AVX-512 kernel: 24 accumulators
@@ -114,4 +114,4 @@ void round_to_bf16_avx512(const float* src, uint16_t* dst, int64_t n) {
   }
 }
 
-}  // namespace limoe::ops::cpu::detail
+}  // namespace limoe::ops::cpu::isa

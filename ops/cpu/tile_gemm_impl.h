@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-namespace limoe::ops::cpu::detail {
+namespace limoe::ops::cpu::isa {
 
 void tile_fma_avx2(int64_t rows, const float* const* a_rows, int64_t a_step,
                    const float* packed_b, int64_t kdim, float* const* c_rows, int64_t ncols);
@@ -34,4 +34,4 @@ void tile_dot_bf16_avx512(int64_t rows, const uint16_t* const* a_rows,
 // round_to_bf16 with vcvtneps2bf16.
 void round_to_bf16_avx512(const float* src, uint16_t* dst, int64_t n);
 
-}  // namespace limoe::ops::cpu::detail
+}  // namespace limoe::ops::cpu::isa

@@ -18,7 +18,7 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr const char* kOp = "limoe::voxelize";
+constexpr const char* kVoxelizeOp = "limoe::voxelize";
 
 // Why row i cannot be voxelized, or "" if it can.
 template <typename T>
@@ -49,17 +49,17 @@ std::string voxel_problem(const T* p, int64_t b, const double* size) {
 std::tuple<at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& points_xyz,
                                                 const at::Tensor& batch,
                                                 at::ArrayRef<double> voxel_size) {
-  detail::check_shape(points_xyz, kOp, "points_xyz", {-1, 3});
-  detail::check_floating(points_xyz, kOp, "points_xyz");
+  detail::check_shape(points_xyz, kVoxelizeOp, "points_xyz", {-1, 3});
+  detail::check_floating(points_xyz, kVoxelizeOp, "points_xyz");
   const int64_t n = points_xyz.size(0);
-  detail::check_shape(batch, kOp, "batch", {n});
-  detail::check_dtype(batch, kOp, "batch", at::kLong);
-  TORCH_CHECK(voxel_size.size() == 3, kOp, ": voxel_size must have 3 entries, got ",
+  detail::check_shape(batch, kVoxelizeOp, "batch", {n});
+  detail::check_dtype(batch, kVoxelizeOp, "batch", at::kLong);
+  TORCH_CHECK(voxel_size.size() == 3, kVoxelizeOp, ": voxel_size must have 3 entries, got ",
               voxel_size.size());
   double size[3];
   for (int d = 0; d < 3; ++d) {
     size[d] = voxel_size[d];
-    TORCH_CHECK(std::isfinite(size[d]) && size[d] > 0, kOp, ": voxel_size[", d,
+    TORCH_CHECK(std::isfinite(size[d]) && size[d] > 0, kVoxelizeOp, ": voxel_size[", d,
                 "] must be finite and > 0, got ", size[d]);
   }
   if (n == 0)
@@ -94,7 +94,7 @@ std::tuple<at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& points_xyz,
     });
     const int64_t bad = first_bad.load();
     if (bad < n)
-      TORCH_CHECK(false, kOp, ": row ", bad, ": ", voxel_problem(p + 3 * bad, b[bad], size));
+      TORCH_CHECK(false, kVoxelizeOp, ": row ", bad, ": ", voxel_problem(p + 3 * bad, b[bad], size));
   });
 
   std::vector<uint64_t> unique_keys(keys);

@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
+#include "stages/engine/key_list.h"
 
 namespace limoe::stages {
 namespace {
@@ -54,13 +55,6 @@ torch::Tensor bytes_to_tensor(const std::string& bytes) {
 std::string tensor_to_bytes(const torch::Tensor& t) {
   auto c = t.contiguous();
   return std::string(reinterpret_cast<const char*>(c.data_ptr<uint8_t>()), static_cast<size_t>(c.numel()));
-}
-
-std::string join_keys(const std::vector<std::string>& keys, size_t max_shown = 12) {
-  std::string s;
-  for (size_t i = 0; i < keys.size() && i < max_shown; ++i) s += (i ? ", " : "") + keys[i];
-  if (keys.size() > max_shown) s += ", ... (" + std::to_string(keys.size()) + " in all)";
-  return s;
 }
 
 }  // namespace
@@ -218,9 +212,9 @@ void load_module_state(torch::nn::Module& module, const StateDict& state, const 
   for (const auto& [k, t] : state)
     if (!used.count(k)) unexpected.push_back(k);
   std::string problems;
-  if (!missing.empty()) problems += "; missing keys: " + join_keys(missing);
-  if (!unexpected.empty()) problems += "; unexpected keys: " + join_keys(unexpected);
-  if (!mismatched.empty()) problems += "; shape mismatch: " + join_keys(mismatched);
+  if (!missing.empty()) problems += "; missing keys: " + join_key_list(missing);
+  if (!unexpected.empty()) problems += "; unexpected keys: " + join_key_list(unexpected);
+  if (!mismatched.empty()) problems += "; shape mismatch: " + join_key_list(mismatched);
   if (!problems.empty())
     throw std::runtime_error(source + ": model state does not fit the model" + problems);
   torch::NoGradGuard no_grad;

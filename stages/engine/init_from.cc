@@ -7,20 +7,11 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
+#include "stages/engine/key_list.h"
+#include "limoe/io/strings.h"
 
 namespace limoe::stages {
 namespace {
-
-bool starts_with(const std::string& s, const std::string& prefix) {
-  return s.compare(0, prefix.size(), prefix) == 0;
-}
-
-std::string join_keys(const std::vector<std::string>& keys, size_t max_shown = 12) {
-  std::string s;
-  for (size_t i = 0; i < keys.size() && i < max_shown; ++i) s += (i ? ", " : "") + keys[i];
-  if (keys.size() > max_shown) s += ", ... (" + std::to_string(keys.size()) + " in all)";
-  return s;
-}
 
 void flatten_archive(torch::serialize::InputArchive& archive, const std::string& prefix, StateDict& out) {
   for (const auto& key : archive.keys()) {
@@ -65,8 +56,8 @@ std::string InitFromReport::summary() const {
   s << loaded.size() << " tensors loaded";
   if (!dropped.empty()) s << ", " << dropped.size() << " dropped by the map";
   if (!allowed_missing.empty()) s << ", " << allowed_missing.size() << " left at init (allow_missing)";
-  if (!missing.empty()) s << ", missing: " << join_keys(missing);
-  if (!unexpected.empty()) s << ", unexpected: " << join_keys(unexpected);
+  if (!missing.empty()) s << ", missing: " << join_key_list(missing);
+  if (!unexpected.empty()) s << ", unexpected: " << join_key_list(unexpected);
   return s.str();
 }
 
@@ -108,7 +99,7 @@ InitFromReport init_from(torch::nn::Module& model, const StateDict& source, cons
     if (!cfg.map.empty()) {
       const std::pair<std::string, std::optional<std::string>>* best = nullptr;
       for (const auto& entry : cfg.map)
-        if (starts_with(key, entry.first) && (!best || entry.first.size() > best->first.size())) best = &entry;
+        if (io::starts_with(key, entry.first) && (!best || entry.first.size() > best->first.size())) best = &entry;
       if (!best) {
         report.unexpected.push_back(key);
         continue;
@@ -143,19 +134,19 @@ InitFromReport init_from(torch::nn::Module& model, const StateDict& source, cons
   for (const auto& name : target_order) {
     if (filled.count(name)) continue;
     bool allowed = false;
-    for (const auto& p : cfg.allow_missing) allowed = allowed || starts_with(name, p);
+    for (const auto& p : cfg.allow_missing) allowed = allowed || io::starts_with(name, p);
     (allowed ? report.allowed_missing : report.missing).push_back(name);
   }
   if (!mismatched.empty())
-    throw std::runtime_error(cfg.path + ": init_from: shape mismatch: " + join_keys(mismatched));
+    throw std::runtime_error(cfg.path + ": init_from: shape mismatch: " + join_key_list(mismatched));
   if (cfg.strict && (!report.missing.empty() || !report.unexpected.empty())) {
     std::string msg = cfg.path + ": init_from (strict):";
     if (!report.missing.empty())
       msg += " missing keys (not in the file after the map; add a map entry or allow_missing): " +
-             join_keys(report.missing) + ";";
+             join_key_list(report.missing) + ";";
     if (!report.unexpected.empty())
       msg += " unexpected keys (in the file, not in the model; map them to null to drop): " +
-             join_keys(report.unexpected) + ";";
+             join_key_list(report.unexpected) + ";";
     msg.pop_back();
     throw std::runtime_error(msg);
   }

@@ -14,23 +14,20 @@
 #include "limoe/data/point_file.h"
 #include "limoe/io/prediction_files.h"
 #include "limoe/viz/palette.h"
+#include "limoe/io/strings.h"
 
 namespace limoe::stages {
 namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-bool ends_with(const std::string& s, const std::string& tail) {
-  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
-}
-
-bool is_scan_file(const fs::path& p) { return ends_with(p.filename().string(), ".bin"); }
+bool is_scan_file(const fs::path& p) { return io::ends_with(p.filename().string(), ".bin"); }
 
 // "x.pcd.bin" -> "x", "000001.bin" -> "000001".
 std::string scan_stem(const fs::path& p) {
   std::string name = p.filename().string();
   for (const char* ext : {".pcd.bin", ".bin"})
-    if (ends_with(name, ext)) return name.substr(0, name.size() - std::string(ext).size());
+    if (io::ends_with(name, ext)) return name.substr(0, name.size() - std::string(ext).size());
   return name;
 }
 
@@ -115,7 +112,7 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
       files.push_back(input);
     }
     for (const auto& f : files) {
-      const bool nuscenes = ends_with(f.filename().string(), ".pcd.bin");
+      const bool nuscenes = io::ends_with(f.filename().string(), ".pcd.bin");
       items.push_back({scan_stem(f), scan_stem(f), [f, nuscenes, labels] {
                          data::Scan s = nuscenes ? data::read_nuscenes_pcd_bin(f.string()) : data::read_kitti_scan(f.string());
                          s.id = scan_stem(f);

@@ -10,6 +10,7 @@
 #include "stages/probe/segmentation_task.h"
 #include "stages/sms/sms_task.h"
 #include "stages/engine/trainer.h"
+#include "limoe/io/strings.h"
 
 namespace limoe::stages {
 namespace {
@@ -62,10 +63,6 @@ const at::Tensor* find_tensor(const StateDict& state, const std::string& name) {
   return nullptr;
 }
 
-bool ends_with(const std::string& s, const std::string& tail) {
-  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
-}
-
 // C as the stored weights say it (the head's rows); 0 when no head tensor tells.
 int64_t classes_in_state(const StateDict& state, const std::string& stage) {
   if (stage != "sms") {
@@ -74,7 +71,7 @@ int64_t classes_in_state(const StateDict& state, const std::string& stage) {
   }
   if (const at::Tensor* w = find_tensor(state, "moe.fusion.weight"); w && w->dim() == 2) return w->size(0);
   for (const auto& [k, v] : state)
-    if (ends_with(k, ".backbone.head.weight") && v.dim() == 2) return v.size(0);
+    if (io::ends_with(k, ".backbone.head.weight") && v.dim() == 2) return v.size(0);
   return 0;
 }
 

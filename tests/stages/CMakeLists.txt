@@ -71,5 +71,5 @@ target_include_directories(dist_worker PRIVATE ${PROJECT_SOURCE_DIR})
 limoe_warnings(dist_worker)
 limoe_use_torch_pch(dist_worker)
 target_compile_options(dist_worker PRIVATE -fPIC)
+# test_distributed.cc finds it at <build>/tests/stages/dist_worker (limoe::test::binary_path).
 add_dependencies(stages_tests dist_worker)
-target_compile_definitions(stages_tests PRIVATE LIMOE_DIST_WORKER="$<TARGET_FILE:dist_worker>")

@@ -18,8 +18,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The worker executable built beside this test (tests/stages/CMakeLists.txt).
+std::string dist_worker_path() { return limoe::test::binary_path("tests/stages/dist_worker").string(); }
+
 int run(const std::vector<std::string>& args) {
-  std::string cmd = LIMOE_DIST_WORKER;
+  std::string cmd = dist_worker_path();
   for (const auto& a : args) cmd += " '" + a + "'";
   cmd += " > /dev/null";
   const int status = std::system(cmd.c_str());
@@ -28,7 +31,7 @@ int run(const std::vector<std::string>& args) {
 
 // Starts one dist_worker without waiting (fork + exec before any torch thread work in the child).
 pid_t spawn(const std::vector<std::string>& args) {
-  std::vector<std::string> all{LIMOE_DIST_WORKER};
+  std::vector<std::string> all{dist_worker_path()};
   all.insert(all.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (auto& a : all) argv.push_back(a.data());

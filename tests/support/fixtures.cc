@@ -42,4 +42,8 @@ std::filesystem::path source_path(const std::string& relative) {
   return std::filesystem::path(LIMOE_SOURCE_DIR) / relative;
 }
 
+std::filesystem::path binary_path(const std::string& relative) {
+  return std::filesystem::path(LIMOE_BINARY_DIR) / relative;
+}
+
 }  // namespace limoe::test

@@ -22,4 +22,9 @@ std::filesystem::path scratch_dir(const std::string& name);
 // Path of a file in the source tree (configs/, tests/data ...).
 std::filesystem::path source_path(const std::string& relative);
 
+// Path of a file in the build tree (helper executables such as tests/stages/dist_worker). Known
+// at run time, not as a per-target compile definition: a path in a definition differs per clone
+// and defeats ccache for every translation unit of the target.
+std::filesystem::path binary_path(const std::string& relative);
+
 }  // namespace limoe::test
