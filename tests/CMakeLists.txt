@@ -18,6 +18,8 @@ function(limoe_add_test_binary name)
   target_link_libraries(${name} PRIVATE limoe_test_support torch
     -Wl,--no-as-needed limoe_ops -Wl,--as-needed)
   limoe_warnings(${name})
+  # Unity batches (cmake/LimoeUnity.cmake): glog's CHECK first, so Catch2's wins in every file.
+  set_property(TARGET ${name} PROPERTY LIMOE_UNITY_PRELUDE "#include <c10/util/Logging.h>\n")
   # Exit code 77: a test that needs the real sample scans found no fixtures folder (SKIPPED).
   catch_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
 endfunction()

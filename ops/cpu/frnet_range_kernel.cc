@@ -4,7 +4,6 @@
 // lying on a pixel border). The pixel bookkeeping is a plain serial loop: it is O(N) and cheap.
 #include <ATen/ATen.h>
 #include <torch/library.h>
-#include <c10/util/MathConstants.h>
 
 #include <algorithm>
 #include <cmath>
@@ -28,7 +27,7 @@ void check_grid(const char* op, int64_t H, int64_t W, double fov_up_deg, double 
 // rows, cols of FRNet's projection: float32 ops in the upstream order (see frnet_range.h).
 std::tuple<at::Tensor, at::Tensor> project(const at::Tensor& xyz, int64_t H, int64_t W, double fov_up_deg,
                                            double fov_down_deg, const char* op) {
-  const double up = fov_up_deg / 180.0 * c10::pi<double>(), down = fov_down_deg / 180.0 * c10::pi<double>();
+  const double up = fov_up_deg / 180.0 * kPi, down = fov_down_deg / 180.0 * kPi;
   const double fov = std::abs(down) + std::abs(up);
   const at::Tensor x = xyz.select(1, 0), y = xyz.select(1, 1), z = xyz.select(1, 2);
   const at::Tensor depth = at::linalg_norm(xyz, 2, at::IntArrayRef{1});
@@ -40,7 +39,7 @@ std::tuple<at::Tensor, at::Tensor> project(const at::Tensor& xyz, int64_t H, int
   }
   const at::Tensor yaw = at::neg(at::atan2(y, x));
   const at::Tensor pitch = at::arcsin(at::div(z, depth));
-  at::Tensor cx = at::mul(at::add(at::div(yaw, c10::pi<double>()), 1.0), 0.5);
+  at::Tensor cx = at::mul(at::add(at::div(yaw, kPi), 1.0), 0.5);
   at::Tensor cy = at::rsub(at::div(at::add(pitch, std::abs(down)), fov), 1.0);
   cx = at::mul(cx, static_cast<double>(W));
   cy = at::mul(cy, static_cast<double>(H));

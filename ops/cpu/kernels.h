@@ -11,6 +11,9 @@
 
 namespace limoe::ops::cpu {
 
+// The projections of range_project and frnet_project (docs/architecture.md §4 eq. 1).
+inline constexpr double kPi = 3.14159265358979323846;
+
 std::tuple<at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& points_xyz,
                                                 const at::Tensor& batch,
                                                 at::ArrayRef<double> voxel_size);

@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>
-#include <c10/util/MathConstants.h>
 
 #include <algorithm>
 #include <atomic>
@@ -31,8 +30,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
               fov_down_deg);
   // The released code's form: pitch + |fov_down| over |fov_up| + |fov_down| (fov_down given
   // negative, e.g. -25 for SemanticKITTI).
-  const double down = std::abs(fov_down_deg) * c10::pi<double>() / 180.0;
-  const double fov = (std::abs(fov_up_deg) + std::abs(fov_down_deg)) * c10::pi<double>() / 180.0;
+  const double down = std::abs(fov_down_deg) * kPi / 180.0;
+  const double fov = (std::abs(fov_up_deg) + std::abs(fov_down_deg)) * kPi / 180.0;
   TORCH_CHECK(fov > 0, kRangeProjectOp, ": |fov_up_deg| + |fov_down_deg| must be > 0");
 
   const int64_t n = points_xyz.size(0);
@@ -59,7 +58,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> range_project_cpu(const at::Tenso
         const double dist = std::sqrt(x * x + y * y + z * z);
         // A point at the origin has no direction; pitch 0 puts it on the horizon row.
         const double pitch = dist > 0 ? std::asin(std::clamp(z / dist, -1.0, 1.0)) : 0.0;
-        const double u = 0.5 * (1.0 - std::atan2(y, x) / c10::pi<double>()) * static_cast<double>(W);
+        const double u = 0.5 * (1.0 - std::atan2(y, x) / kPi) * static_cast<double>(W);
         const double v = (1.0 - (pitch + down) / fov) * static_cast<double>(H);
         c[i] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(u)), 0, W - 1);
         // floor(v) can be far outside the image (points beyond the FoV): clamp in double first.

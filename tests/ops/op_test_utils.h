@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "ops/cpu/tile_gemm.h"
+#include "ops/voxelize.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -99,5 +100,13 @@ inline double gradient_error(const std::function<at::Tensor(const std::vector<at
     }                                                                             \
     CHECK(limoe_threw);                                                           \
   } while (0)
+
+// Unique voxel coordinates [M, 4] (batch, x, y, z) of n random points with x, y, z in [-lo, hi)
+// and batch in [0, batches): voxelized with unit voxels, so duplicates merge.
+inline at::Tensor random_voxel_coords(int64_t n, int64_t batches, int64_t lo, int64_t hi) {
+  at::Tensor p = at::randint(-lo, hi, {n, 3}).to(at::kDouble);
+  at::Tensor b = at::randint(0, batches, {n}, at::kLong);
+  return std::get<0>(limoe::ops::voxelize(p, b, {1, 1, 1}));
+}
 
 }  // namespace limoe::test

@@ -22,12 +22,6 @@ int64_t floor_div(int64_t a, int64_t b) {
 }
 
 // Random unique coords in [-lo, hi)^3 over `batches` scans, sorted like voxelize output.
-at::Tensor random_coords(int64_t n, int64_t lo, int64_t hi, int64_t batches) {
-  at::Tensor p = at::randint(-lo, hi, {n, 3}).to(at::kDouble);
-  at::Tensor b = at::randint(0, batches, {n}, at::kLong);
-  return std::get<0>(limoe::ops::voxelize(p, b, {1, 1, 1}));
-}
-
 struct Pair {
   int64_t k, out, in;
   bool operator<(const Pair& o) const {
@@ -87,7 +81,7 @@ at::Tensor reference_downsample(const at::Tensor& coords, int64_t s) {
 }  // namespace
 
 TEST_CASE("kernel maps equal a brute-force neighbour search", "[ops][kernel_map]") {
-  at::Tensor fine = random_coords(160, 5, 5, 2);
+  at::Tensor fine = limoe::test::random_voxel_coords(160, 2, 5, 5);
   for (int64_t K : {1, 2, 3, 5}) {
     for (int64_t s : {1, 2}) {
       for (int64_t d : {1, 2}) {
@@ -124,8 +118,8 @@ TEST_CASE("kernel maps equal a brute-force neighbour search", "[ops][kernel_map]
 }
 
 TEST_CASE("kernel map with given out_coords and empty inputs", "[ops][kernel_map]") {
-  at::Tensor in = random_coords(80, 4, 4, 1);
-  at::Tensor out = random_coords(50, 4, 4, 1);
+  at::Tensor in = limoe::test::random_voxel_coords(80, 1, 4, 4);
+  at::Tensor out = limoe::test::random_voxel_coords(50, 1, 4, 4);
   KernelMap m = limoe::ops::build_kernel_map(in, 3, 1, 1, false, out);
   CHECK((map_pairs(m) == brute_force(in, out, 3, 1, 1, false)));
   CHECK(at::equal(m.out_coords, out));
@@ -147,7 +141,7 @@ TEST_CASE("kernel map with given out_coords and empty inputs", "[ops][kernel_map
 }
 
 TEST_CASE("reverse() of a down map equals the transposed build", "[ops][kernel_map]") {
-  at::Tensor fine = random_coords(3000, 20, 20, 3);
+  at::Tensor fine = limoe::test::random_voxel_coords(3000, 3, 20, 20);
   for (int64_t K : {2, 3}) {
     DYNAMIC_SECTION("K " << K) {
       KernelMap down = limoe::ops::build_kernel_map(fine, K, 2, 1, false, c10::nullopt);
@@ -169,7 +163,7 @@ TEST_CASE("reverse() of a down map equals the transposed build", "[ops][kernel_m
 
 TEST_CASE("build_kernel_map rejects bad input, naming the argument", "[ops][kernel_map][errors]") {
   using limoe::ops::build_kernel_map;
-  at::Tensor c = random_coords(20, 3, 3, 1);
+  at::Tensor c = limoe::test::random_voxel_coords(20, 1, 3, 3);
   LIMOE_REQUIRE_THROWS_WITH_ALL(build_kernel_map(c.to(at::kLong), 3, 1, 1, false, c10::nullopt),
                                 "coords", "Int");
   LIMOE_REQUIRE_THROWS_WITH_ALL(build_kernel_map(c.slice(1, 0, 3), 3, 1, 1, false, c10::nullopt),
@@ -196,7 +190,7 @@ TEST_CASE("build_kernel_map rejects bad input, naming the argument", "[ops][kern
 }
 
 TEST_CASE("kernel maps are bit-identical for 1 and 2 threads", "[ops][kernel_map][determinism]") {
-  at::Tensor fine = random_coords(60000, 60, 60, 2);
+  at::Tensor fine = limoe::test::random_voxel_coords(60000, 2, 60, 60);
   // (3, 1) submanifold; (2, 2) the parent path; (3, 2) downsample + lookups. The strided ones
   // sort ~15k output keys in two halves and merge them from both ends (sorted_keys).
   for (auto [K, s] : {std::pair<int64_t, int64_t>{3, 1}, {2, 2}, {3, 2}}) {

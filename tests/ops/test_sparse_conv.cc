@@ -18,9 +18,7 @@ using limoe::ops::KernelMap;
 constexpr int64_t kHalf = 8;  // coords in [-8, 8): dense index = coord + 8
 
 at::Tensor random_coords(int64_t n, int64_t batches, int64_t lo = kHalf, int64_t hi = kHalf) {
-  at::Tensor p = at::randint(-lo, hi, {n, 3}).to(at::kDouble);
-  at::Tensor b = at::randint(0, batches, {n}, at::kLong);
-  return std::get<0>(limoe::ops::voxelize(p, b, {1, 1, 1}));
+  return limoe::test::random_voxel_coords(n, batches, lo, hi);
 }
 
 // Dense [B, C, E, E, E] grid holding feats at coords + shift.

@@ -32,7 +32,7 @@ using limoe::test::engine_of;
 
 CmlConfig read_cml(const nlohmann::json& j) { return limoe::test::read_stage_config<CmlConfig>(j); }
 
-limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 100); }
+limoe::stages::BatchPlan cml_plan(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 100); }
 
 std::map<std::string, torch::Tensor> snapshot(const torch::nn::Module& m) {
   std::map<std::string, torch::Tensor> out;
@@ -54,7 +54,7 @@ TEST_CASE("CML forward: K^moe and K^l equal a slow reference of the gated mix an
     model.moe->w_gate.normal_(0, 1.0);
   }
   task.set_train_mode(model);
-  const auto batch = task.make_batch(plan_of({0, 1}));
+  const auto batch = task.make_batch(cml_plan({0, 1}));
   const auto f = task.forward(model, batch);
 
   const at::Tensor pp = batch.tensors.at("pair_points"), ids = batch.tensors.at("pair_ids");
@@ -201,7 +201,7 @@ TEST_CASE("CML: expert subsets, mixing strategies and three identical MinkUNet e
     CmlTask task(read_cml(limoe::test::tiny_cml_config(c.experts, c.strategy, 1)));
     auto model = std::dynamic_pointer_cast<CmlModelImpl>(task.build_model());
     task.set_train_mode(*model);
-    limoe::stages::BatchPlan p = plan_of({0});
+    limoe::stages::BatchPlan p = cml_plan({0});
     const auto f = task.forward(*model, task.make_batch(p));
     CHECK(f.gates.size(1) == static_cast<int64_t>(c.experts.size()));
     CHECK(std::isfinite(f.loss.item<double>()));
@@ -219,7 +219,7 @@ TEST_CASE("CML: expert subsets, mixing strategies and three identical MinkUNet e
   torch::manual_seed(3);
   CmlTask task(read_cml(j));
   auto model = std::dynamic_pointer_cast<CmlModelImpl>(task.build_model());
-  const auto f = task.forward(*model, task.make_batch(plan_of({0})));
+  const auto f = task.forward(*model, task.make_batch(cml_plan({0})));
   CHECK(f.gates.size(1) == 3);
   CHECK(std::isfinite(f.loss.item<double>()));
 }

@@ -25,7 +25,7 @@
 
 namespace {
 namespace fs = std::filesystem;
-namespace cv = limoe::stages::convert;
+namespace conv = limoe::stages::convert;
 
 // Our offset index of (dx, dy, dz) in {-1, 0, 1}^3 (ops/README.md) and torchsparse's.
 int64_t ours_index(int dx, int dy, int dz) { return ((dx + 1) * 3 + (dy + 1)) * 3 + (dz + 1); }
@@ -38,7 +38,7 @@ nlohmann::json model_config(const std::string& file) {
 }  // namespace
 
 TEST_CASE("convert: 3x3x3 offsets map between z-fastest and x-fastest order", "[convert]") {
-  const auto perm = cv::swap_xz_offsets_3x3x3();
+  const auto perm = conv::swap_xz_offsets_3x3x3();
   REQUIRE(perm.size() == 27);
   CHECK(perm[ours_index(1, 0, -1)] == 5);   // worked by hand: ours 21 <-> torchsparse (0*3+1)*3+2 = 5
   CHECK(ours_index(1, 0, -1) == 21);
@@ -47,24 +47,24 @@ TEST_CASE("convert: 3x3x3 offsets map between z-fastest and x-fastest order", "[
       for (int dz = -1; dz <= 1; ++dz) CHECK(perm[ours_index(dx, dy, dz)] == torchsparse_index(dx, dy, dz));
   // A kernel whose slice k holds the value k: ours[o] must be upstream[perm[o]].
   const at::Tensor up = at::arange(27, at::kFloat).view({27, 1, 1}).expand({27, 2, 3}).contiguous();
-  const at::Tensor ours = cv::to_ours(up, cv::Layout::kTorchsparseKernel, {27, 2, 3}, "k");
+  const at::Tensor ours = conv::to_ours(up, conv::Layout::kTorchsparseKernel, {27, 2, 3}, "k");
   CHECK(ours[ours_index(-1, -1, 1)][0][0].item<float>() == static_cast<float>(torchsparse_index(-1, -1, 1)));
-  CHECK(at::equal(cv::to_upstream(ours, cv::Layout::kTorchsparseKernel, "k"), up));
+  CHECK(at::equal(conv::to_upstream(ours, conv::Layout::kTorchsparseKernel, "k"), up));
 }
 
 TEST_CASE("convert: K = 2 keeps its order, K = 1 drops the offset axis, shapes are checked", "[convert]") {
   const at::Tensor k2 = at::randn({8, 3, 5});
-  CHECK(at::equal(cv::to_ours(k2, cv::Layout::kTorchsparseKernel, {8, 3, 5}, "k2"), k2));
+  CHECK(at::equal(conv::to_ours(k2, conv::Layout::kTorchsparseKernel, {8, 3, 5}, "k2"), k2));
   const at::Tensor k1 = at::randn({3, 5});
-  const at::Tensor ours = cv::to_ours(k1, cv::Layout::kTorchsparseKernel, {1, 3, 5}, "k1");
+  const at::Tensor ours = conv::to_ours(k1, conv::Layout::kTorchsparseKernel, {1, 3, 5}, "k1");
   CHECK(ours.sizes() == at::IntArrayRef({1, 3, 5}));
-  CHECK(at::equal(cv::to_upstream(ours, cv::Layout::kTorchsparseKernel, "k1"), k1));
-  CHECK_THROWS_WITH(cv::to_ours(at::randn({27, 4, 32}), cv::Layout::kTorchsparseKernel, {27, 4, 64}, "net.0.kernel"),
+  CHECK(at::equal(conv::to_upstream(ours, conv::Layout::kTorchsparseKernel, "k1"), k1));
+  CHECK_THROWS_WITH(conv::to_ours(at::randn({27, 4, 32}), conv::Layout::kTorchsparseKernel, {27, 4, 64}, "net.0.kernel"),
                     Catch::Contains("net.0.kernel") && Catch::Contains("[27, 4, 32]") && Catch::Contains("[27, 4, 64]"));
 }
 
 TEST_CASE("convert: every key of every format's net has one upstream name", "[convert]") {
-  for (const auto& f : cv::upstream_formats()) {
+  for (const auto& f : conv::upstream_formats()) {
     for (const auto& v : f.variants) {
       INFO(f.name << " " << v.model_config);
       nlohmann::json cfg = model_config(v.model_config);
@@ -81,7 +81,7 @@ TEST_CASE("convert: every key of every format's net has one upstream name", "[co
       }
       std::set<std::string> names;
       for (const auto& [k, t] : limoe::stages::module_state(*model)) {
-        const cv::MappedKey m = cv::map_key(f.rules, k);
+        const conv::MappedKey m = conv::map_key(f.rules, k);
         INFO(k);
         REQUIRE(!m.upstream.empty());
         CHECK(names.insert(m.upstream).second);
@@ -91,26 +91,26 @@ TEST_CASE("convert: every key of every format's net has one upstream name", "[co
 }
 
 TEST_CASE("convert: mmdet3d names of a few keys, worked out from mmdetection3d's modules", "[convert]") {
-  const auto& f = cv::find_format("mmdet3d-minkunet34");
-  CHECK(cv::map_key(f.rules, "backbone.stem.1.norm.bn.running_var").upstream == "backbone.conv_input.1.net.1.running_var");
-  CHECK(cv::map_key(f.rules, "backbone.encoder.2.0.conv.weight").upstream == "backbone.encoder.2.0.net.0.kernel");
-  CHECK(cv::map_key(f.rules, "backbone.encoder.2.1.down_bn.bn.weight").upstream == "backbone.encoder.2.1.downsample.1.weight");
-  CHECK(cv::map_key(f.rules, "backbone.decoder.3.blocks.1.conv2.weight").upstream == "backbone.decoder.3.1.1.net.3.kernel");
-  CHECK(cv::map_key(f.rules, "backbone.decoder.0.up.norm.bn.bias").upstream == "backbone.decoder.0.0.net.1.bias");
-  CHECK(cv::map_key(f.rules, "backbone.head.weight").upstream == "decode_head.conv_seg.weight");
-  const auto& fr = cv::find_format("frnet");
-  CHECK(cv::map_key(fr.rules, "backbone.stem.2.bn.weight").upstream == "backbone.stem.7.weight");
-  CHECK(cv::map_key(fr.rules, "backbone.stages.3.0.downsample.conv.weight").upstream == "backbone.layer4.0.downsample.0.weight");
-  CHECK(cv::map_key(fr.rules, "backbone.attention.1.1.bn.running_mean").upstream == "backbone.attention_layers.1.4.running_mean");
-  CHECK(cv::map_key(fr.rules, "backbone.encoder_mlp.3.linear.bias").upstream == "voxel_encoder.ffe_layers.3.bias");
-  CHECK(cv::map_key(fr.rules, "backbone.encoder_mlp.1.bn.weight").upstream == "voxel_encoder.ffe_layers.1.1.weight");
-  CHECK(cv::map_key(fr.rules, "backbone.decode_head.4.weight").upstream == "decode_head.conv_seg.weight");
-  CHECK(cv::map_key(fr.rules, "backbone.frustum_heads.2.bias").upstream == "auxiliary_head.2.conv_seg.bias");
-  const auto& sl = cv::find_format("limoe-slidr");
-  CHECK(cv::map_key(sl.rules, "backbone.encoder.1.3.bn2.bn.weight").upstream == "backbone_3d.block2.2.norm2.weight");
-  CHECK(cv::map_key(sl.rules, "backbone.decoder.2.up.conv.weight").upstream == "backbone_3d.conv7.conv.kernel");
-  CHECK(cv::map_key(sl.rules, "head_3d.proj.weight").upstream == "head_3d.conv_seg.weight");
-  CHECK_THROWS_WITH(cv::find_format("mmdet3d-pointnet"), Catch::Contains("mmdet3d-minkunet34"));
+  const auto& f = conv::find_format("mmdet3d-minkunet34");
+  CHECK(conv::map_key(f.rules, "backbone.stem.1.norm.bn.running_var").upstream == "backbone.conv_input.1.net.1.running_var");
+  CHECK(conv::map_key(f.rules, "backbone.encoder.2.0.conv.weight").upstream == "backbone.encoder.2.0.net.0.kernel");
+  CHECK(conv::map_key(f.rules, "backbone.encoder.2.1.down_bn.bn.weight").upstream == "backbone.encoder.2.1.downsample.1.weight");
+  CHECK(conv::map_key(f.rules, "backbone.decoder.3.blocks.1.conv2.weight").upstream == "backbone.decoder.3.1.1.net.3.kernel");
+  CHECK(conv::map_key(f.rules, "backbone.decoder.0.up.norm.bn.bias").upstream == "backbone.decoder.0.0.net.1.bias");
+  CHECK(conv::map_key(f.rules, "backbone.head.weight").upstream == "decode_head.conv_seg.weight");
+  const auto& fr = conv::find_format("frnet");
+  CHECK(conv::map_key(fr.rules, "backbone.stem.2.bn.weight").upstream == "backbone.stem.7.weight");
+  CHECK(conv::map_key(fr.rules, "backbone.stages.3.0.downsample.conv.weight").upstream == "backbone.layer4.0.downsample.0.weight");
+  CHECK(conv::map_key(fr.rules, "backbone.attention.1.1.bn.running_mean").upstream == "backbone.attention_layers.1.4.running_mean");
+  CHECK(conv::map_key(fr.rules, "backbone.encoder_mlp.3.linear.bias").upstream == "voxel_encoder.ffe_layers.3.bias");
+  CHECK(conv::map_key(fr.rules, "backbone.encoder_mlp.1.bn.weight").upstream == "voxel_encoder.ffe_layers.1.1.weight");
+  CHECK(conv::map_key(fr.rules, "backbone.decode_head.4.weight").upstream == "decode_head.conv_seg.weight");
+  CHECK(conv::map_key(fr.rules, "backbone.frustum_heads.2.bias").upstream == "auxiliary_head.2.conv_seg.bias");
+  const auto& sl = conv::find_format("limoe-slidr");
+  CHECK(conv::map_key(sl.rules, "backbone.encoder.1.3.bn2.bn.weight").upstream == "backbone_3d.block2.2.norm2.weight");
+  CHECK(conv::map_key(sl.rules, "backbone.decoder.2.up.conv.weight").upstream == "backbone_3d.conv7.conv.kernel");
+  CHECK(conv::map_key(sl.rules, "head_3d.proj.weight").upstream == "head_3d.conv_seg.weight");
+  CHECK_THROWS_WITH(conv::find_format("mmdet3d-pointnet"), Catch::Contains("mmdet3d-minkunet34"));
 }
 
 TEST_CASE("convert: wrong or broken files give one error naming the file and the key", "[convert]") {
@@ -120,15 +120,15 @@ TEST_CASE("convert: wrong or broken files give one error naming the file and the
                                {"decode_head.conv_seg.bias", at::zeros({19})}};
   const std::string other = (dir / "other.pth").string();
   limoe::io::pth::write_pth(other, sd);
-  cv::ConvertOptions o;
+  conv::ConvertOptions o;
   o.format = "mmdet3d-minkunet34";
   o.input = other;
   o.output = (dir / "out.ckpt").string();
-  CHECK_THROWS_WITH(cv::import_checkpoint(o), Catch::Contains(other) && Catch::Contains("backbone.conv_input.0.net.0.kernel"));
+  CHECK_THROWS_WITH(conv::import_checkpoint(o), Catch::Contains(other) && Catch::Contains("backbone.conv_input.0.net.0.kernel"));
   CHECK(!fs::exists(o.output));
   // A head of an unknown size.
   limoe::io::pth::write_pth(other, {{"decode_head.conv_seg.weight", at::zeros({7, 96})}});
-  CHECK_THROWS_WITH(cv::import_checkpoint(o), Catch::Contains("7 rows"));
+  CHECK_THROWS_WITH(conv::import_checkpoint(o), Catch::Contains("7 rows"));
   // A truncated zip.
   const std::string cut = (dir / "cut.pth").string();
   {
@@ -136,10 +136,10 @@ TEST_CASE("convert: wrong or broken files give one error naming the file and the
     std::ofstream(cut, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
   }
   o.input = cut;
-  CHECK_THROWS_WITH(cv::import_checkpoint(o), Catch::Contains(cut));
+  CHECK_THROWS_WITH(conv::import_checkpoint(o), Catch::Contains(cut));
   CHECK(!fs::exists(o.output));
   // The output may not be the input, nor an existing file without --force.
   o.output = cut;
-  CHECK_THROWS_WITH(cv::import_checkpoint(o), Catch::Contains("is the input file"));
+  CHECK_THROWS_WITH(conv::import_checkpoint(o), Catch::Contains("is the input file"));
   fs::remove_all(dir);
 }

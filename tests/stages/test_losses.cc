@@ -4,6 +4,7 @@
 #include "stages/losses/contrastive_loss.h"
 #include "stages/losses/cross_entropy.h"
 #include "stages/losses/lovasz_softmax.h"
+#include "tests/support/tensor_values.h"
 
 #include <torch/torch.h>
 
@@ -21,9 +22,7 @@ namespace {
 namespace ls = limoe::stages::losses;
 using Catch::Matchers::Contains;
 
-torch::Tensor dbl(std::vector<double> v, std::vector<int64_t> shape) {
-  return torch::tensor(v, torch::kDouble).reshape(shape);
-}
+using limoe::test::dbl;
 torch::Tensor lng(std::vector<int64_t> v, std::vector<int64_t> shape) {
   return torch::tensor(v, torch::kLong).reshape(shape);
 }

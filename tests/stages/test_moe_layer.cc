@@ -3,6 +3,7 @@
 #include "stages/common/moe_layer.h"
 
 #include "limoe/config/config.h"
+#include "tests/support/tensor_values.h"
 
 #include <torch/torch.h>
 
@@ -20,9 +21,7 @@ namespace {
 namespace st = limoe::stages;
 using Catch::Matchers::Contains;
 
-torch::Tensor dbl(std::vector<double> v, std::vector<int64_t> shape) {
-  return torch::tensor(v, torch::kDouble).reshape(shape);
-}
+using limoe::test::dbl;
 
 std::map<std::string, std::vector<int64_t>> param_shapes(torch::nn::Module& m) {
   std::map<std::string, std::vector<int64_t>> out;

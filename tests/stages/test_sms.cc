@@ -34,7 +34,7 @@ using limoe::test::engine_of;
 
 SmsConfig read_sms(const nlohmann::json& j) { return limoe::test::read_stage_config<SmsConfig>(j); }
 
-limoe::stages::BatchPlan plan_of(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 7); }
+limoe::stages::BatchPlan sms_plan(std::vector<int64_t> indices) { return limoe::test::plan_of(indices, 7); }
 
 // Slow majority vote: per group, count non-ignored labels, most votes then lowest id; none -> C.
 std::vector<int64_t> slow_majority(const at::Tensor& labels, const at::Tensor& groups, int64_t G, int64_t C) {
@@ -85,7 +85,7 @@ TEST_CASE("SMS: the total loss equals the sum of its parts computed separately",
   SmsTask task(read_sms(j));
   auto model = std::dynamic_pointer_cast<SmsModelImpl>(task.build_model());
   model->train();
-  const auto batch = task.make_batch(plan_of({0, 1}));
+  const auto batch = task.make_batch(sms_plan({0, 1}));
   const auto f = task.forward(*model, batch.scans);
   const auto d = task.losses(f, batch.scans);
   const int64_t C = task.num_classes();
@@ -235,7 +235,7 @@ TEST_CASE("SMS: subsets, voxel + point mode, mixing strategies and config errors
     SmsTask task(read_sms(limoe::test::tiny_sms_config(c.nets, c.strategy, 1)));
     auto model = std::dynamic_pointer_cast<SmsModelImpl>(task.build_model());
     model->train();
-    const auto batch = task.make_batch(plan_of({0}));
+    const auto batch = task.make_batch(sms_plan({0}));
     const auto d = task.losses(task.forward(*model, batch.scans), batch.scans);
     CHECK(std::isfinite(d.at("loss").item<double>()));
     for (const auto& n : c.nets) CHECK(d.count(n) == 1);
@@ -247,7 +247,7 @@ TEST_CASE("SMS: subsets, voxel + point mode, mixing strategies and config errors
   torch::manual_seed(0);
   SmsTask bad(read_sms(j));
   auto model = std::dynamic_pointer_cast<SmsModelImpl>(bad.build_model());
-  const auto batch = bad.make_batch(plan_of({0}));
+  const auto batch = bad.make_batch(sms_plan({0}));
   CHECK_THROWS_WITH(bad.losses(bad.forward(*model, batch.scans), batch.scans), Catch::Contains("no range-image logits"));
   j = limoe::test::tiny_sms_config({"voxel", "point"});
   j["model"]["nets"]["point"]["loss"] = "points";

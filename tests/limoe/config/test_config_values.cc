@@ -12,7 +12,7 @@
 namespace cfg = limoe::config;
 
 namespace {
-std::string write(const std::string& name, const std::string& text) {
+std::string write_config_file(const std::string& name, const std::string& text) {
   const auto dir = limoe::test::scratch_dir("config_values");
   const auto p = dir / name;
   std::ofstream(p) << text;
@@ -21,23 +21,23 @@ std::string write(const std::string& name, const std::string& text) {
 }  // namespace
 
 TEST_CASE("a key given twice is refused naming the file and its path", "[config][reliability]") {
-  const std::string p = write("dup.json", R"({"train": {"batch_size": 2, "lr": [1, {"a": 1, "a": 2}]}})");
+  const std::string p = write_config_file("dup.json", R"({"train": {"batch_size": 2, "lr": [1, {"a": 1, "a": 2}]}})");
   CHECK_THROWS_WITH(cfg::load_config(p), Catch::Contains(p) && Catch::Contains("train.lr[1].a") &&
                                              Catch::Contains("given twice"));
-  const std::string top = write("dup_top.json", "{\"x\": 1,\n \"x\": 1}");
+  const std::string top = write_config_file("dup_top.json", "{\"x\": 1,\n \"x\": 1}");
   CHECK_THROWS_WITH(cfg::load_config(top), Catch::Contains(": x: the key \"x\" is given twice"));
   // The same key in different objects is fine.
-  CHECK_NOTHROW(cfg::load_config(write("nodup.json", R"({"a": {"k": 1}, "b": {"k": 2}, "c": [{"k": 1}, {"k": 2}]})")));
+  CHECK_NOTHROW(cfg::load_config(write_config_file("nodup.json", R"({"a": {"k": 1}, "b": {"k": 2}, "c": [{"k": 1}, {"k": 2}]})")));
 }
 
 TEST_CASE("a number too large for a double is refused naming its key", "[config][reliability]") {
-  const std::string p = write("inf.json", R"({"optimizer": {"lr": 1e999}})");
+  const std::string p = write_config_file("inf.json", R"({"optimizer": {"lr": 1e999}})");
   CHECK_THROWS_WITH(cfg::load_config(p), Catch::Contains(p) && Catch::Contains("optimizer.lr: the number 1e999") &&
                                              !Catch::Contains("json.exception"));
   cfg::Json j = cfg::Json::object();
   CHECK_THROWS_WITH(cfg::apply_override(j, "optimizer.lr=1e999"), Catch::Contains("--set optimizer.lr=1e999"));
   // Syntax errors still give the line, without nlohmann's tag.
-  const std::string bad = write("syntax.json", "{\n \"x\": 1,\n \"y\": \n}");
+  const std::string bad = write_config_file("syntax.json", "{\n \"x\": 1,\n \"y\": \n}");
   CHECK_THROWS_WITH(cfg::load_config(bad), Catch::Contains("line 4") && !Catch::Contains("[json.exception"));
 }
 

@@ -13,6 +13,7 @@
 #include "limoe/data/point_file.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/tensor_values.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -36,11 +37,6 @@ limoe::data::Scan nuscenes_demo_scan(const limoe::data::LabelMap& lm) {
   return s;
 }
 
-std::vector<int64_t> as_vector(const at::Tensor& t) {
-  const at::Tensor c = t.to(at::kLong).contiguous();
-  return std::vector<int64_t>(c.data_ptr<int64_t>(), c.data_ptr<int64_t>() + c.numel());
-}
-
 }  // namespace
 
 TEST_CASE("nuScenes-C parameters on the real nuScenes sweep", "[corrupt][nuscenes]") {
@@ -49,7 +45,7 @@ TEST_CASE("nuScenes-C parameters on the real nuScenes sweep", "[corrupt][nuscene
   ctx.laser_calibration = limoe::test::hdl64_calibration();
   const limoe::data::Scan scan = nuscenes_demo_scan(*lm);
   REQUIRE(scan.num_points() == 34688);
-  const std::vector<int64_t> rings = as_vector(scan.ring);
+  const std::vector<int64_t> rings = limoe::test::as_int64_vector(scan.ring);
 
   // Beam missing draws from 2..28 and removes exactly those rings.
   for (Severity sev : all_severities()) {
@@ -68,7 +64,7 @@ TEST_CASE("nuScenes-C parameters on the real nuScenes sweep", "[corrupt][nuscene
     const TrackedScan out = cross_sensor(scan, sev, 0, ctx);
     const int64_t survivors = 34688 - 1084 * static_cast<int64_t>(beams.size());
     CHECK(out.scan.num_points() == (survivors + 1) / 2);
-    for (int64_t r : as_vector(out.scan.ring)) CHECK(std::find(beams.begin(), beams.end(), r) == beams.end());
+    for (int64_t r : limoe::test::as_int64_vector(out.scan.ring)) CHECK(std::find(beams.begin(), beams.end(), r) == beams.end());
   }
   // Crosstalk: int(0.03·N) points at light.
   const TrackedScan ct = apply_corruption_tracked("crosstalk", scan, Severity::kLight, 2, ctx);

@@ -12,6 +12,7 @@
 #include "limoe/corrupt/incomplete_echo.h"
 #include "limoe/corrupt/motion_blur.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
+#include "tests/support/tensor_values.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -21,11 +22,6 @@ using limoe::test::kitti_context;
 using limoe::test::real_kitti_scan;
 
 namespace {
-
-std::vector<int64_t> as_vector(const at::Tensor& t) {
-  const at::Tensor c = t.to(at::kLong).contiguous();
-  return std::vector<int64_t>(c.data_ptr<int64_t>(), c.data_ptr<int64_t>() + c.numel());
-}
 
 double stddev(const std::vector<double>& v) {
   double m = 0;
@@ -41,7 +37,7 @@ double stddev(const std::vector<double>& v) {
 TEST_CASE("beam missing removes exactly the drawn rings, drawn with replacement", "[corrupt][beam_missing]") {
   const auto ctx = kitti_context();
   const limoe::data::Scan scan = real_kitti_scan(1, /*keep_ring=*/false);  // rings recovered inside
-  const std::vector<int64_t> rings = as_vector(limoe::test::real_kitti_scan(1, true).ring);
+  const std::vector<int64_t> rings = limoe::test::as_int64_vector(limoe::test::real_kitti_scan(1, true).ring);
   for (Severity sev : all_severities()) {
     const BeamMissingParams p = beam_missing_params(Benchmark::kSemanticKittiC, sev);
     const uint64_t seed = 11 + static_cast<uint64_t>(sev);
@@ -54,8 +50,8 @@ TEST_CASE("beam missing removes exactly the drawn rings, drawn with replacement"
     std::vector<int64_t> expect;
     for (size_t i = 0; i < rings.size(); ++i)
       if (!dropped.count(rings[i])) expect.push_back(static_cast<int64_t>(i));
-    CHECK(as_vector(out.source) == expect);
-    const std::vector<int64_t> out_rings = as_vector(out.scan.ring);
+    CHECK(limoe::test::as_int64_vector(out.source) == expect);
+    const std::vector<int64_t> out_rings = limoe::test::as_int64_vector(out.scan.ring);
     std::set<int64_t> present(out_rings.begin(), out_rings.end());
     for (int64_t b : dropped) CHECK(present.count(b) == 0);
     CHECK(present.size() == 64 - dropped.size());
@@ -80,7 +76,7 @@ TEST_CASE("beam missing removes exactly the drawn rings, drawn with replacement"
 TEST_CASE("cross-sensor keeps the other beams and every 2nd remaining point", "[corrupt][cross_sensor]") {
   const auto ctx = kitti_context();
   const limoe::data::Scan scan = real_kitti_scan();
-  const std::vector<int64_t> rings = as_vector(scan.ring);
+  const std::vector<int64_t> rings = limoe::test::as_int64_vector(scan.ring);
   CHECK(cross_sensor_beams(Benchmark::kSemanticKittiC, Severity::kLight).size() == 16);
   CHECK(cross_sensor_beams(Benchmark::kSemanticKittiC, Severity::kModerate).size() == 32);
   CHECK(cross_sensor_beams(Benchmark::kSemanticKittiC, Severity::kHeavy).size() == 48);
@@ -102,9 +98,9 @@ TEST_CASE("cross-sensor keeps the other beams and every 2nd remaining point", "[
       if (!removed.count(rings[i])) survivors.push_back(static_cast<int64_t>(i));
     for (size_t k = 0; k < survivors.size(); k += 2) expect.push_back(survivors[k]);
     const TrackedScan out = cross_sensor(scan, sev, 0, ctx);
-    CHECK(as_vector(out.source) == expect);
+    CHECK(limoe::test::as_int64_vector(out.source) == expect);
     CHECK(out.scan.num_points() == static_cast<int64_t>((survivors.size() + 1) / 2));
-    for (int64_t r : as_vector(out.scan.ring)) CHECK_FALSE(removed.count(r));
+    for (int64_t r : limoe::test::as_int64_vector(out.scan.ring)) CHECK_FALSE(removed.count(r));
     CHECK(limoe::test::same_bits(out.scan.points, scan.points.index_select(0, out.source)));
   }
 }
@@ -120,13 +116,13 @@ TEST_CASE("crosstalk touches int(p·N) points, noise sigma 3, relabels them igno
     CHECK(crosstalk_params(Benchmark::kSemanticKittiC, sev).fraction == p);
     const TrackedScan out = crosstalk(scan, sev, 5, ctx);
     REQUIRE(out.scan.num_points() == n);
-    const auto moved = as_vector(out.moved);
+    const auto moved = limoe::test::as_int64_vector(out.moved);
     const int64_t count = std::count(moved.begin(), moved.end(), 1);
     CHECK(count == static_cast<int64_t>(p * n));  // 748, 997, 1246
     const at::Tensor diff = (out.scan.points - scan.points).contiguous();
     const float* d = diff.data_ptr<float>();
-    const auto labels = as_vector(out.scan.labels);
-    const auto in_labels = as_vector(scan.labels);
+    const auto labels = limoe::test::as_int64_vector(out.scan.labels);
+    const auto in_labels = limoe::test::as_int64_vector(scan.labels);
     std::vector<double> noise;
     int64_t untouched_changed = 0;
     for (int64_t i = 0; i < n; ++i) {

@@ -14,6 +14,7 @@
 #include "limoe/corrupt/snow_particles.h"
 #include "limoe/corrupt/wet_ground.h"
 #include "tests/limoe/corrupt/corrupt_test_support.h"
+#include "tests/support/tensor_values.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -23,11 +24,6 @@ using limoe::test::kitti_context;
 using limoe::test::real_kitti_scan;
 
 namespace {
-
-std::vector<int64_t> as_vector(const at::Tensor& t) {
-  const at::Tensor c = t.to(at::kLong).contiguous();
-  return std::vector<int64_t>(c.data_ptr<int64_t>(), c.data_ptr<int64_t>() + c.numel());
-}
 
 double norm3(const float* p) { return std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1] + double(p[2]) * p[2]); }
 
@@ -90,8 +86,8 @@ TEST_CASE("fog attenuates far points more than near ones and more with larger be
     CHECK(alpha == 0.03);
     REQUIRE(out.scan.num_points() == n);
     const float* o = out.scan.points.data_ptr<float>();
-    const auto moved = as_vector(out.moved);
-    const auto labels = as_vector(out.scan.labels);
+    const auto moved = limoe::test::as_int64_vector(out.moved);
+    const auto labels = limoe::test::as_int64_vector(out.scan.labels);
     // Fog share per range band must grow with range.
     const double bands[4] = {0, 10, 25, 200};
     int64_t fog_in[3] = {0, 0, 0}, all_in[3] = {0, 0, 0};
@@ -132,7 +128,7 @@ TEST_CASE("wet ground removes only ground points and darkens the rest of the gro
   const auto& lm = *ctx.label_map;
   const std::set<int64_t> ground = {lm.class_index("road"), lm.class_index("parking"), lm.class_index("sidewalk"),
                                     lm.class_index("other-ground")};
-  const auto in_labels = as_vector(scan.labels);
+  const auto in_labels = limoe::test::as_int64_vector(scan.labels);
   std::vector<int64_t> non_ground;
   for (size_t i = 0; i < in_labels.size(); ++i)
     if (!ground.count(in_labels[i])) non_ground.push_back(static_cast<int64_t>(i));
@@ -143,7 +139,7 @@ TEST_CASE("wet ground removes only ground points and darkens the rest of the gro
     if (ground.count(in_labels[i])) ground_in += scan.points.data_ptr<float>()[i * 4 + 3];
   for (Severity sev : all_severities()) {
     const TrackedScan out = wet_ground(scan, sev, 0, ctx);
-    const auto src = as_vector(out.source);
+    const auto src = limoe::test::as_int64_vector(out.source);
     // Non-ground points come first, all of them, unchanged and in order.
     REQUIRE(src.size() >= non_ground.size());
     CHECK(std::vector<int64_t>(src.begin(), src.begin() + static_cast<std::ptrdiff_t>(non_ground.size())) == non_ground);
@@ -265,10 +261,10 @@ TEST_CASE("snow moves points onto flakes as ignore, more at heavier snowfall", "
   int64_t prev_moved = -1;
   for (Severity sev : all_severities()) {
     const TrackedScan out = snow(scan, sev, 21, ctx);
-    const auto src = as_vector(out.source);
-    const auto moved = as_vector(out.moved);
-    const auto labels = as_vector(out.scan.labels);
-    const auto in_labels = as_vector(scan.labels);
+    const auto src = limoe::test::as_int64_vector(out.source);
+    const auto moved = limoe::test::as_int64_vector(out.moved);
+    const auto labels = limoe::test::as_int64_vector(out.scan.labels);
+    const auto in_labels = limoe::test::as_int64_vector(scan.labels);
     const float* o = out.scan.points.data_ptr<float>();
     int64_t n_moved = 0;
     for (size_t k = 0; k < src.size(); ++k) {
