@@ -15,7 +15,6 @@
 namespace limoe::ops::cpu {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 void check_grid(const char* op, int64_t H, int64_t W, double fov_up_deg, double fov_down_deg) {
   TORCH_CHECK(H >= 1 && W >= 1 && H <= (1 << 16) && W <= (1 << 20), op, ": H and W must be in [1, 65536] and [1, 2^20], got H = ", H,
