@@ -17,6 +17,8 @@ list(APPEND LIMOE_STAGES_SOURCES
   engine/launcher.cc
   engine/trainer.cc
   engine/hooks.cc
+  engine/checkpoint_files.cc
+  engine/best_checkpoint.cc
 )
 
 # --- losses and moe ---
@@ -59,6 +61,8 @@ list(APPEND LIMOE_STAGES_SOURCES
   common/eval_record.cc
   eval/evaluate.cc
   eval/predict.cc
+  eval/tta.cc
+  eval/submission.cc
 )
 
 # --- export ---

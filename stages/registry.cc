@@ -8,6 +8,7 @@
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
 #include "stages/cml/cml_task.h"
+#include "stages/engine/best_checkpoint.h"
 #include "stages/pretrain/pretrain_task.h"
 #include "stages/pretrain_2d/pretrain_2d_task.h"
 #include "stages/probe/segmentation_task.h"
@@ -86,6 +87,7 @@ nlohmann::json run_segmentation(const nlohmann::json& config, const std::string&
   Trainer trainer(task, engine, options);
   auto eval = std::make_shared<SegmentationEvalHook>(task);
   trainer.add_hook(eval);
+  trainer.add_hook(std::make_shared<BestCheckpointHook>([eval] { return eval->last(); }));
   trainer.log(to_string(mode) + ": " + std::to_string(task.dataset_size()) + " labelled scans, " +
               std::to_string(task.num_classes()) + " classes, backbone " +
               (engine.init_from ? "from " + engine.init_from->path : std::string("randomly initialised")));
@@ -130,6 +132,7 @@ nlohmann::json run_sms(const nlohmann::json& config, const std::string& source, 
   trainer.add_hook(std::make_shared<BuildLogHook>(task.build_log()));
   auto eval = std::make_shared<SmsEvalHook>(task);
   trainer.add_hook(eval);
+  trainer.add_hook(std::make_shared<BestCheckpointHook>([eval] { return eval->last(); }));
   std::string nets;
   for (const auto& n : cfg.net_names()) nets += (nets.empty() ? "" : " + ") + n;
   trainer.log("sms: " + std::to_string(task.dataset_size()) + " labelled scans, " + std::to_string(task.num_classes()) +

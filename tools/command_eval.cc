@@ -14,6 +14,7 @@
 #include "stages/eval/predict.h"
 #include "stages/eval/segmentor.h"
 #include "tools/commands.h"
+#include "tools/eval_options.h"
 #include "tools/output_checks.h"
 
 namespace limoe::tools {
@@ -24,7 +25,7 @@ struct EvalArgs {
   std::string checkpoint, data, split = "all", out, layout = "auto", label_map, label_dir = "labels", version;
   std::vector<std::string> sequences;
   std::string robustness, baseline;
-  int64_t max_scans = 0;
+  int64_t max_scans = 0, tta = 1;
   bool confusion = false, quiet = false, force = false;
 };
 
@@ -46,6 +47,7 @@ stages::EvalData eval_data(const EvalArgs& a) {
   d.spec.sequences = a.sequences;
   d.split = a.split;
   d.max_scans = a.max_scans;
+  d.tta = a.tta;
   return d;
 }
 
@@ -163,7 +165,10 @@ void run_infer(InferArgs a) {
   int64_t errors = 0;
   for (const auto& r : s.scans) errors += r.error_file.empty() ? 0 : 1;
   std::cout << "predicted " << s.scans.size() << " scans (" << s.points << " points) into " << a.options.output << " in "
-            << s.seconds << " s (model " << s.forward_seconds << " s): .label" << (a.options.ply ? ", .ply" : "")
+            << s.seconds << " s (model " << s.forward_seconds << " s"
+            << (a.options.tta > 1 ? ", TTA " + std::to_string(a.options.tta) + " views" : "") << "): "
+            << (a.options.submission.format == "nuscenes" ? "nuScenes lidarseg submission" : ".label")
+            << (a.options.ply ? ", .ply" : "")
             << (a.options.bev ? ", _pred.png" : "") << (errors ? ", " + std::to_string(errors) + " _error.png" : "")
             << "\n";
   nlohmann::json j = nlohmann::json::array();
@@ -198,6 +203,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   e->add_option("--baseline", a->baseline, "Robustness baseline (name or JSON path; default: MinkUNet-18 of the "
                                            "manifest's benchmark)");
   e->add_flag("--quiet,-q", a->quiet, "No progress bar");
+  add_tta_option(e, a->tta);
   e->callback([a, &global] { global.action = [a] { run_eval(*a); }; });
 
   auto b = std::make_shared<InferArgs>();
@@ -219,6 +225,8 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   i->add_option("--label-dir", b->options.label_dir, "Dataset roots: label folder name")->capture_default_str();
   i->add_option("--sequences", b->options.sequences, "Dataset roots: sequences (default all)");
   i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  add_tta_option(i, b->options.tta);
+  add_submission_options(i, b->options.submission, b->options.version);
   i->callback([b, &global] { global.action = [b] { run_infer(*b); }; });
 }
 

@@ -7,6 +7,7 @@
 
 #include "stages/export/export_model.h"
 #include "tools/commands.h"
+#include "tools/eval_options.h"
 #include "tools/output_checks.h"
 
 namespace limoe::tools {
@@ -16,6 +17,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
     std::string checkpoint;
     std::string out;
     bool force = false;
+    int64_t tta = 1;
   };
   auto args = std::make_shared<Args>();
   CLI::App* e = app.add_subcommand(
@@ -27,10 +29,12 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
   e->add_option("--out", args->out, "Output TorchScript file (written atomically; never an input or a checkpoint)")
       ->required();
   e->add_flag("--force", args->force, "Replace an existing --out file (never a checkpoint)");
+  add_tta_option(e, args->tta);
   e->callback([args, &global] {
     global.action = [args] {
       if (!std::filesystem::exists(args->checkpoint))
         throw std::runtime_error(args->checkpoint + ": no such checkpoint file or folder");
+      refuse_export_tta(args->tta);
       check_output_file("--out", args->out, {{"--checkpoint", checkpoint_file_of(args->checkpoint)}}, args->force);
       const auto t0 = std::chrono::steady_clock::now();
       const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);

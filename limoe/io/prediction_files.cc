@@ -69,6 +69,27 @@ void write_kitti_label_file(const std::string& path, const at::Tensor& train_ids
   });
 }
 
+void write_nuscenes_lidarseg_file(const std::string& path, const at::Tensor& train_ids, const std::vector<int64_t>& table) {
+  TORCH_CHECK(train_ids.dim() == 1, path, ": train_ids must be [N], got ", train_ids.sizes());
+  const at::Tensor ids = train_ids.to(at::kLong).contiguous();
+  const int64_t n = ids.size(0), k = static_cast<int64_t>(table.size());
+  const int64_t* p = ids.data_ptr<int64_t>();
+  std::vector<uint8_t> bytes(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    if (p[i] < 0 || p[i] >= k)
+      throw std::out_of_range(path + ": train id " + std::to_string(p[i]) + " at point " + std::to_string(i) +
+                              " outside [0, " + std::to_string(k) + ")");
+    const int64_t v = table[static_cast<size_t>(p[i])];
+    if (v < 1 || v > 255)
+      throw std::out_of_range(path + ": class id " + std::to_string(v) + " for train id " + std::to_string(p[i]) +
+                              " is not a lidarseg prediction id (1..255)");
+    bytes[static_cast<size_t>(i)] = static_cast<uint8_t>(v);
+  }
+  write_file_atomically(path, [&](std::ostream& os) {
+    os.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  });
+}
+
 void write_ply(const std::string& path, const at::Tensor& points, const at::Tensor& colours) {
   TORCH_CHECK(points.dim() == 2 && points.size(1) >= 3, path, ": points must be [N, >= 3], got ", points.sizes());
   TORCH_CHECK(colours.dim() == 2 && colours.size(1) == 3 && colours.size(0) == points.size(0) &&

@@ -1,5 +1,5 @@
 // Writing predictions: SemanticKITTI .label files (train ids back to raw ids through the label
-// map's inverse) and coloured PLY point clouds. Not for: reading datasets (limoe/data) or pictures
+// map's inverse), nuScenes-lidarseg uint8 .bin files and coloured PLY point clouds. Not for: reading datasets (limoe/data) or pictures
 // (limoe/viz).
 #pragma once
 
@@ -23,6 +23,11 @@ std::vector<int64_t> inverse_label_map(const data::LabelMap& labels);
 // train_ids: [N] integer train ids in [0, C]. Writes N uint32 (raw id in the lower 16 bits,
 // instance 0) atomically. Throws naming the file when an id is outside the inverse.
 void write_kitti_label_file(const std::string& path, const at::Tensor& train_ids, const std::vector<int64_t>& inverse);
+
+// nuScenes-lidarseg prediction file: train_ids [N] integer in [0, table.size()); writes N uint8
+// table[train id] (the challenge class ids 1..16) atomically. Throws naming the file when an id is
+// outside the table or a table entry is not in 1..255.
+void write_nuscenes_lidarseg_file(const std::string& path, const at::Tensor& train_ids, const std::vector<int64_t>& table);
 
 // points: [N, >= 3] float (x, y, z used); colours: [N, 3] uint8 RGB. Binary little-endian PLY:
 // "element vertex N" with float x, y, z and uchar red, green, blue; written atomically.

@@ -8,6 +8,21 @@
 #include <stdexcept>
 
 namespace limoe::metrics {
+namespace {
+
+// Mean over the defined (non-NaN) values, as the reference evaluators' NaN-means; 0 when none is.
+double defined_mean(const std::vector<double>& values) {
+  double sum = 0;
+  int64_t n = 0;
+  for (double v : values) {
+    if (std::isnan(v)) continue;
+    sum += v;
+    ++n;
+  }
+  return n == 0 ? 0.0 : sum / static_cast<double>(n);
+}
+
+}  // namespace
 
 ConfusionMatrix::ConfusionMatrix(int64_t num_classes)
     : num_classes_(num_classes), counts_(static_cast<size_t>(num_classes * num_classes), 0) {
@@ -72,16 +87,7 @@ std::vector<double> ConfusionMatrix::iou() const {
   return out;
 }
 
-double ConfusionMatrix::miou() const {
-  double sum = 0;
-  int64_t n = 0;
-  for (double v : iou()) {
-    if (std::isnan(v)) continue;
-    sum += v;
-    ++n;
-  }
-  return n == 0 ? 0.0 : sum / static_cast<double>(n);
-}
+double ConfusionMatrix::miou() const { return defined_mean(iou()); }
 
 double ConfusionMatrix::accuracy() const {
   int64_t correct = 0;
@@ -89,5 +95,18 @@ double ConfusionMatrix::accuracy() const {
   const int64_t all = total();
   return all == 0 ? 0.0 : static_cast<double>(correct) / static_cast<double>(all);
 }
+
+std::vector<double> ConfusionMatrix::class_accuracy() const {
+  std::vector<double> out(static_cast<size_t>(num_classes_));
+  for (int64_t c = 0; c < num_classes_; ++c) {
+    int64_t points = 0;
+    for (int64_t p = 0; p < num_classes_; ++p) points += count(c, p);
+    out[c] = points == 0 ? std::numeric_limits<double>::quiet_NaN()
+                         : static_cast<double>(count(c, c)) / static_cast<double>(points);
+  }
+  return out;
+}
+
+double ConfusionMatrix::macc() const { return defined_mean(class_accuracy()); }
 
 }  // namespace limoe::metrics

@@ -1,4 +1,4 @@
-// Confusion matrix, per-class IoU, mIoU and accuracy for semantic segmentation (ignore excluded).
+// Confusion matrix, per-class IoU, mIoU, accuracy, per-class accuracy and mAcc for semantic segmentation (ignore excluded).
 // Not for: robustness aggregation (mCE/mRR live in limoe/metrics/robustness.h).
 #pragma once
 
@@ -35,6 +35,11 @@ class ConfusionMatrix {
   double miou() const;
   // Correct / all non-ignored points (0 when there are none).
   double accuracy() const;
+  // Per-class accuracy (recall) TP / (TP + FN) = TP / ground-truth points of the class; NaN for a
+  // class with no ground-truth point (its accuracy is undefined, unlike its IoU when predicted).
+  std::vector<double> class_accuracy() const;
+  // mAcc: mean of class_accuracy() over the classes where it is defined (0 when none is).
+  double macc() const;
 
  private:
   int64_t num_classes_;

@@ -24,6 +24,7 @@ nlohmann::json confusion_summary(const metrics::ConfusionMatrix& cm, const std::
   nlohmann::json j;
   j["miou"] = 100.0 * cm.miou();
   j["accuracy"] = 100.0 * cm.accuracy();
+  j["macc"] = 100.0 * cm.macc();
   j["iou"] = iou_by_class(cm, class_names);
   return j;
 }

@@ -23,7 +23,7 @@ namespace limoe::stages {
 // past the end of `class_names` is named by its id.
 nlohmann::json iou_by_class(const metrics::ConfusionMatrix& cm, const std::vector<std::string>& class_names);
 
-// {"miou", "accuracy" (percent), "iou": iou_by_class}.
+// {"miou", "accuracy", "macc" (mean per-class accuracy; percent), "iou": iou_by_class}.
 nlohmann::json confusion_summary(const metrics::ConfusionMatrix& cm, const std::vector<std::string>& class_names);
 
 // Calls `per_scan` on each of the first `max_scans` scans of `source` (0 = all), cameras dropped

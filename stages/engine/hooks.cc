@@ -4,35 +4,14 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <unistd.h>
 
 #include "limoe/io/progress.h"
+#include "stages/engine/checkpoint_files.h"
 #include "stages/engine/metrics_log.h"
 #include "stages/engine/trainer.h"
 
 namespace limoe::stages {
 namespace fs = std::filesystem;
-
-namespace {
-
-std::string step_file_name(int64_t step) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "step_%08lld.ckpt", static_cast<long long>(step));
-  return buf;
-}
-
-// Points `link` at `target` (a name in the same folder) by renaming a fresh symlink over it.
-void replace_symlink(const fs::path& link, const std::string& target) {
-  const fs::path tmp = link.string() + ".tmp." + std::to_string(getpid());
-  std::error_code ec;
-  fs::remove(tmp, ec);
-  fs::create_symlink(target, tmp, ec);
-  if (ec) throw std::runtime_error(link.string() + ": cannot create symlink: " + ec.message());
-  fs::rename(tmp, link, ec);
-  if (ec) throw std::runtime_error(link.string() + ": cannot replace symlink: " + ec.message());
-}
-
-}  // namespace
 
 // ---------------------------------------------------------------- checkpoints
 
@@ -53,21 +32,20 @@ void CheckpointHook::on_interrupt(Trainer& t) {
 
 void CheckpointHook::save(Trainer& t) {
   const fs::path dir = t.checkpoint_dir();
-  const std::string name = step_file_name(t.step());
+  const std::string name = checkpoint_step_file_name(t.step());
   try {
     t.save_checkpoint((dir / name).string());  // collective
   } catch (const std::exception& e) {
     // The atomic writer left every earlier file as it was: say which checkpoint still stands.
     std::error_code ec;
     const fs::path last = dir / "last.ckpt";
-    const std::string kept = fs::is_symlink(last, ec) ? "last.ckpt -> " + fs::read_symlink(last, ec).string()
-                                                      : std::string("none was saved before");
+    const std::string kept = fs::exists(last, ec) ? std::string("last.ckpt") : std::string("none was saved before");
     throw std::runtime_error("checkpoint of step " + std::to_string(t.step()) + " not saved: " + e.what() +
                              "; the previous checkpoint is intact (" + kept + ")");
   }
   last_saved_ = t.step();
   if (!t.is_lead()) return;
-  replace_symlink(dir / "last.ckpt", name);
+  publish_checkpoint_file(dir / name, dir / "last.ckpt");
   if (keep_last_ <= 0) return;
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(dir)) {

@@ -49,8 +49,9 @@ class Hook {
 };
 
 // Saves <work_dir>/checkpoints/step_<8 digits>.ckpt every `every` steps (0: never) and at the
-// end, points <work_dir>/checkpoints/last.ckpt (a symlink, replaced atomically) at the newest and
-// keeps only the `keep_last` newest step files (0: all).
+// end, makes <work_dir>/checkpoints/last.ckpt a plain file of the newest (a hard link, else a
+// copy; replaced atomically: checkpoint_files.h) and keeps only the `keep_last` newest step files
+// (0: all; last.ckpt keeps its bytes when its step file goes).
 class CheckpointHook : public Hook {
  public:
   CheckpointHook(int64_t every, bool at_end, int keep_last);

@@ -21,6 +21,7 @@
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
 #include "stages/common/eval_record.h"
+#include "stages/eval/tta.h"
 
 namespace limoe::stages {
 namespace {
@@ -124,6 +125,7 @@ SelectedScans select_scans(const EvalData& d) {
 EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
                               const std::function<void(const EvalProgress&)>& progress) {
   const auto t0 = Clock::now();
+  tta_views(d.tta);  // a bad --tta fails before any scan is read
   SelectedScans sel = select_scans(d);
   const data::LabelMap& lm = sel.dataset->label_map();
   const int64_t C = model.num_classes;
@@ -136,6 +138,7 @@ EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
   r.class_names = lm.class_names;
   r.dataset = d.spec.root;
   r.split = d.split;
+  r.tta = d.tta;
   if (model.all_logits)
     for (const auto& n : model.net_names) r.nets.emplace_back(n, metrics::ConfusionMatrix(C));
   const int64_t total = static_cast<int64_t>(sel.rows.size());
@@ -149,14 +152,14 @@ EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
     const auto tf = Clock::now();
     at::Tensor logits;
     if (model.all_logits) {
-      const std::vector<at::Tensor> all = model.all_logits(backbones::BackboneInput::from_batch(batch));
+      const std::vector<at::Tensor> all = tta_vote(model.all_logits, scan, d.tta);
       if (all.size() != r.nets.size() + 1)
         throw std::runtime_error(model.path + ": the sms model gave " + std::to_string(all.size()) + " logit tensors for " +
                                  std::to_string(r.nets.size()) + " nets");
       for (size_t n = 0; n < r.nets.size(); ++n) r.nets[n].second.update(all[n].argmax(1), batch.labels);
       logits = all.back();
     } else {
-      logits = model.logits(backbones::BackboneInput::from_batch(batch));
+      logits = tta_logits(model, scan, d.tta);
     }
     r.forward_seconds += seconds_since(tf);
     if (logits.dim() != 2 || logits.size(0) != batch.num_points() || logits.size(1) != C)
@@ -175,11 +178,14 @@ nlohmann::json EvalResult::to_json() const {
   nlohmann::json j;
   const int64_t C = confusion.num_classes();
   const auto iou = confusion.iou();
-  nlohmann::json per = nlohmann::json::object(), rows = nlohmann::json::array(), matrix = nlohmann::json::array();
+  const auto acc = confusion.class_accuracy();
+  nlohmann::json per = nlohmann::json::object(), per_acc = nlohmann::json::object(), rows = nlohmann::json::array(), matrix = nlohmann::json::array();
   for (int64_t c = 0; c < C; ++c) {
     const std::string name = c < static_cast<int64_t>(class_names.size()) ? class_names[c] : std::to_string(c);
     const nlohmann::json v = std::isnan(iou[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * iou[c]);
     per[name] = v;
+    const nlohmann::json a = std::isnan(acc[c]) ? nlohmann::json(nullptr) : nlohmann::json(100.0 * acc[c]);
+    per_acc[name] = a;
     int64_t fp = 0, fn = 0, points = 0;
     nlohmann::json row = nlohmann::json::array();
     for (int64_t o = 0; o < C; ++o) {
@@ -188,16 +194,23 @@ nlohmann::json EvalResult::to_json() const {
       if (o != c) fn += confusion.count(c, o), fp += confusion.count(o, c);
     }
     matrix.push_back(row);
-    rows.push_back({{"class", name}, {"iou", v}, {"tp", confusion.count(c, c)}, {"fp", fp}, {"fn", fn}, {"points", points}});
+    rows.push_back({{"class", name}, {"iou", v}, {"acc", a}, {"tp", confusion.count(c, c)}, {"fp", fp}, {"fn", fn}, {"points", points}});
   }
   j["dataset"] = dataset;
   j["split"] = split;
   j["miou"] = 100.0 * confusion.miou();
   j["accuracy"] = 100.0 * confusion.accuracy();
+  j["macc"] = 100.0 * confusion.macc();
   j["iou"] = per;
+  j["acc"] = per_acc;
   j["classes"] = class_names;
   j["per_class"] = rows;
   j["confusion"] = matrix;
+  j["tta"] = tta;
+  nlohmann::json views = nlohmann::json::array();
+  if (tta >= 1)
+    for (const auto& v : tta_views(tta)) views.push_back(v.name());
+  j["tta_views"] = views;
   j["scans"] = scans;
   j["points"] = confusion.total();
   j["seconds"] = seconds;
@@ -216,21 +229,24 @@ std::string format_eval_table(const EvalResult& r, bool confusion) {
   size_t w = 5;
   for (const auto& n : r.class_names) w = std::max(w, n.size());
   std::ostringstream os;
-  os << pad("class", w, false) << "  " << pad("IoU %", 7) << "  " << pad("TP", 10) << "  " << pad("FP", 10) << "  "
+  os << pad("class", w, false) << "  " << pad("IoU %", 7) << "  " << pad("Acc %", 7) << "  " << pad("TP", 10) << "  " << pad("FP", 10) << "  "
      << pad("FN", 10) << "  " << pad("points", 10) << "\n";
-  os << std::string(w + 2 + 7 + 4 * 12, '-') << "\n";
+  os << std::string(w + 2 * 9 + 4 * 12, '-') << "\n";
   for (const auto& row : j["per_class"]) {
     const double iou = row["iou"].is_null() ? std::nan("") : row["iou"].get<double>();
-    os << pad(row["class"].get<std::string>(), w, false) << "  " << pad(fmt(iou), 7) << "  "
+    const double acc = row["acc"].is_null() ? std::nan("") : row["acc"].get<double>();
+    os << pad(row["class"].get<std::string>(), w, false) << "  " << pad(fmt(iou), 7) << "  " << pad(fmt(acc), 7) << "  "
        << pad(std::to_string(row["tp"].get<int64_t>()), 10) << "  " << pad(std::to_string(row["fp"].get<int64_t>()), 10)
        << "  " << pad(std::to_string(row["fn"].get<int64_t>()), 10) << "  "
        << pad(std::to_string(row["points"].get<int64_t>()), 10) << "\n";
   }
-  os << std::string(w + 2 + 7 + 4 * 12, '-') << "\n";
+  os << std::string(w + 2 * 9 + 4 * 12, '-') << "\n";
   os << pad("mIoU", w, false) << "  " << pad(fmt(j["miou"].get<double>()), 7) << "\n";
-  os << pad("accuracy", w, false) << "  " << pad(fmt(j["accuracy"].get<double>()), 7) << "\n";
+  os << pad("mAcc", w, false) << "  " << pad("", 7) << "  " << pad(fmt(j["macc"].get<double>()), 7) << "\n";
+  os << pad("accuracy", w, false) << "  " << pad(fmt(j["accuracy"].get<double>()), 7) << "  (all points)\n";
   for (const auto& [name, cm] : r.nets)
     os << pad("net " + name, w, false) << "  " << pad(fmt(100.0 * cm.miou()), 7) << "  (mIoU of its own logits)\n";
+  if (r.tta > 1) os << "TTA: " << r.tta << " views (sum of softmax scores)\n";
   os << r.scans << " scans, " << r.confusion.total() << " labelled points, " << fmt(r.seconds, 1) << " s ("
      << fmt(j["scans_per_second"].get<double>(), 2) << " scans/s)\n";
   if (confusion) {
@@ -315,6 +331,7 @@ RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::strin
     d.spec.label_map = label_map;
     d.spec.version = m.value("version", std::string());
     d.max_scans = clean.max_scans;
+    d.tta = clean.tta;
     if (clean_sequences.empty() && d.spec.layout == "kitti") clean_sequences = present_sequences(set.root);
     const std::string name = set.corruption + "/" + set.severity;
     set.result = evaluate_segmentor(model, d, [&](const EvalProgress& p) {

@@ -27,6 +27,7 @@ struct EvalData {
   data::DatasetSpec spec;  // cameras default to none and images are never read
   std::string split = "all";
   int64_t max_scans = 0;   // the first n after the split (0 = all)
+  int64_t tta = 1;         // test-time augmentation views (stages/eval/tta.h; 1 = none)
 };
 
 struct EvalProgress {
@@ -41,13 +42,15 @@ struct EvalResult {
   std::vector<std::pair<std::string, metrics::ConfusionMatrix>> nets;
   std::string dataset;     // root
   std::string split;
+  int64_t tta = 1;         // views voted per scan
   int64_t scans = 0;
   double seconds = 0;      // wall time of read + forward + counting
   double forward_seconds = 0;
 
-  // {"miou", "accuracy" (percent), "iou": {class: percent | null}, "classes": [...],
-  //  "per_class": [{"class", "iou", "tp", "fp", "fn", "points"}], "confusion": [[...]] (rows =
-  //  ground truth, columns = prediction), "scans", "points", "seconds", "scans_per_second"}; sms
+  // {"miou", "accuracy" (percent of all points), "macc" (mean per-class accuracy), "iou": {class:
+  //  percent | null}, "acc": {class: percent | null (no ground truth)}, "classes": [...],
+  //  "per_class": [{"class", "iou", "acc", "tp", "fp", "fn", "points"}], "confusion": [[...]] (rows =
+  //  ground truth, columns = prediction), "tta" (views), "tta_views" (their names), "scans", "points", "seconds", "scans_per_second"}; sms
   //  also "nets": {name: {"miou", "accuracy", "iou"}}.
   nlohmann::json to_json() const;
 };
@@ -65,8 +68,8 @@ struct SelectedScans {
 };
 SelectedScans select_scans(const EvalData& data);
 
-// Terminal table: one row per class (IoU, TP, FP, FN, ground-truth points), then mIoU and
-// accuracy; `confusion` appends the confusion matrix.
+// Terminal table: one row per class (IoU, accuracy, TP, FP, FN, ground-truth points), then mIoU,
+// mAcc and accuracy; `confusion` appends the confusion matrix.
 std::string format_eval_table(const EvalResult& result, bool confusion = false);
 
 // One corrupted set of a robustness run.

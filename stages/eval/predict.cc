@@ -7,13 +7,16 @@
 #include <chrono>
 #include <filesystem>
 #include <stdexcept>
+#include <unordered_map>
 
 #include "limoe/data/image_io.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/point_file.h"
+#include "limoe/io/atomic_file.h"
 #include "limoe/io/prediction_files.h"
 #include "limoe/viz/palette.h"
+#include "stages/eval/tta.h"
 
 namespace limoe::stages {
 namespace {
@@ -47,7 +50,20 @@ struct Item {
   std::string id;
   std::string out_stem;
   std::function<data::Scan()> read;
+  std::string lidar_path;  // nuScenes submission: the keyframe file whose points the .bin must count
 };
+
+// The nuScenes table folder of a root: `version`, else the only v1.0-* / v1.01-* folder.
+std::string submission_table_folder(const fs::path& root, const std::string& version) {
+  if (!version.empty()) return version;
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator(root))
+    if (e.is_directory() && e.path().filename().string().rfind("v1.0", 0) == 0) found.push_back(e.path().filename().string());
+  if (found.size() != 1)
+    throw std::runtime_error(root.string() + ": " + std::to_string(found.size()) +
+                             " nuScenes table folders (v1.0-*); pass --version to choose one");
+  return found.front();
+}
 
 }  // namespace
 
@@ -58,6 +74,17 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
   if (o.output.empty()) throw std::invalid_argument("infer: --out is empty");
   const fs::path input(o.input);
   if (!fs::exists(input)) throw std::runtime_error(o.input + ": input scan file or folder not found");
+  tta_views(o.tta);
+  check_submission_format(o.submission.format);
+  const std::string& submission = o.submission.format;
+  if (submission == "nuscenes" && (o.ply || o.bev))
+    throw std::invalid_argument("--submission nuscenes writes the lidarseg files only; drop --ply / --bev (or run infer "
+                                "again without --submission for them)");
+  if (!submission.empty() && !is_dataset_root(input))
+    throw std::runtime_error(o.input + ": --submission " + submission + " needs a dataset root (" +
+                             (submission == "nuscenes" ? "v1.0-*/ tables: the lidar sample_data tokens name the files"
+                                                       : "sequences/: the sequence and frame numbers name the files") +
+                             "), not a scan file or a folder of scans");
 
   std::shared_ptr<const data::LabelMap> labels = model.label_map;
   if (!o.label_map.empty()) labels = std::make_shared<const data::LabelMap>(data::LabelMap::load(o.label_map));
@@ -69,6 +96,9 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
                              std::to_string(labels->num_classes()) + " classes but the checkpoint " + model.path +
                              " predicts " + std::to_string(model.num_classes));
   const std::vector<int64_t> inverse = io::inverse_label_map(*labels);
+  const std::vector<int64_t> nuscenes_ids =
+      submission == "nuscenes" ? nuscenes_submission_ids(labels->class_names, o.submission.class_map, model.path)
+                               : std::vector<int64_t>{};
   const std::vector<viz::Rgb> palette = viz::class_palette(*labels);
   const int64_t C = model.num_classes;
 
@@ -81,6 +111,7 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
     if (spec.label_map.empty()) spec.label_map = labels->name;
     spec.label_dir = o.label_dir;
     spec.sequences = o.sequences;
+    spec.version = o.version;
     spec.cameras = {"none"};
     spec.load_images = false;
     try {
@@ -94,14 +125,36 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
       throw std::runtime_error(o.input + ": the dataset's label map has " + std::to_string(dataset->label_map().num_classes()) +
                                " classes, the checkpoint " + model.path + " predicts " + std::to_string(C));
     const bool kitti = dataset->layout() == "kitti";
+    if (!submission.empty() && dataset->layout() != (submission == "nuscenes" ? "nuscenes" : "kitti"))
+      throw std::runtime_error(o.input + ": --submission " + submission + " needs a " +
+                               (submission == "nuscenes" ? "nuScenes" : "SemanticKITTI") + "-layout dataset; this one is " +
+                               dataset->layout());
+    // nuScenes submissions name files by the LiDAR sample_data token, which only the tables know.
+    std::unordered_map<std::string, data::NuScenesFrame> frames;
+    if (submission == "nuscenes") {
+      data::NuScenesOptions no;
+      no.root = o.input;
+      no.version = submission_table_folder(input, o.version);
+      no.label_map = spec.label_map;
+      no.cameras = {};
+      no.load_images = false;
+      no.load_labels = false;
+      const data::NuScenesDataset tables(no);
+      for (size_t i = 0; i < tables.size(); ++i) frames.emplace(tables.id(i), tables.frame(i));
+    }
     for (size_t i = 0; i < dataset->size(); ++i) {
       const std::string id = dataset->id(i);
-      std::string stem;
-      if (kitti) {
+      std::string stem, lidar_path;
+      if (submission == "nuscenes") {
+        const auto f = frames.find(id);
+        if (f == frames.end()) throw std::runtime_error(o.input + ": sample " + id + " has no LIDAR_TOP keyframe record");
+        stem = (fs::path("lidarseg") / o.submission.split / (f->second.lidar_token + "_lidarseg")).string();
+        lidar_path = f->second.lidar_path;
+      } else if (kitti) {
         const size_t slash = id.find('/');
         stem = (fs::path("sequences") / id.substr(0, slash) / "predictions" / id.substr(slash + 1)).string();
       }
-      items.push_back({id, stem, [dataset, i] { return dataset->get(i); }});
+      items.push_back({id, stem, [dataset, i] { return dataset->get(i); }, lidar_path});
     }
   } else {
     std::vector<fs::path> files;
@@ -126,7 +179,8 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
                              break;
                            }
                          return s;
-                       }});
+                       },
+                       std::string()});
     }
   }
   if (o.max_scans > 0 && static_cast<int64_t>(items.size()) > o.max_scans) items.resize(static_cast<size_t>(o.max_scans));
@@ -134,15 +188,19 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
   InferSummary sum;
   const fs::path out(o.output);
   fs::create_directories(out);
+  if (submission == "nuscenes") {
+    if (o.submission.split.empty() || o.submission.split.find('/') != std::string::npos)
+      throw std::invalid_argument("--submission-split '" + o.submission.split + "': expected a folder name such as test");
+    fs::create_directories(out / "lidarseg" / o.submission.split);
+  }
   for (size_t k = 0; k < items.size(); ++k) {
     Item& it = items[k];
     data::Scan scan = it.read();
     scan.cameras.clear();
     data::validate_scan(scan, C);
     if (it.out_stem.empty()) it.out_stem = scan_stem(fs::path(scan.source));
-    const data::Batch batch = data::collate({scan});
     const auto tf = Clock::now();
-    const at::Tensor logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    const at::Tensor logits = tta_logits(model, scan, o.tta);
     sum.forward_seconds += std::chrono::duration<double>(Clock::now() - tf).count();
     if (logits.dim() != 2 || logits.size(0) != scan.num_points())
       throw std::runtime_error(scan.source + ": the model gave " + std::to_string(logits.size(0)) + " rows for " +
@@ -153,6 +211,19 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
     r.points = scan.num_points();
     r.has_labels = scan.has_labels();
     const std::string base = (out / it.out_stem).string();
+    if (submission == "nuscenes") {
+      // The devkit compares the prediction count with the keyframe's lidarseg file: one per point.
+      const auto bytes = fs::file_size(it.lidar_path);
+      if (bytes != static_cast<uintmax_t>(scan.num_points()) * 20)
+        throw std::runtime_error(it.lidar_path + ": " + std::to_string(bytes) + " bytes but " +
+                                 std::to_string(scan.num_points()) + " points were read (expected 20 bytes per point)");
+      r.label_file = base + ".bin";
+      io::write_nuscenes_lidarseg_file(r.label_file, pred, nuscenes_ids);
+      sum.points += r.points;
+      sum.scans.push_back(r);
+      if (progress) progress(EvalProgress{static_cast<int64_t>(k + 1), static_cast<int64_t>(items.size()), it.id});
+      continue;
+    }
     r.label_file = base + ".label";
     io::write_kitti_label_file(r.label_file, pred, inverse);
     const at::Tensor colours = (o.ply || o.bev) ? viz::colourize(pred, palette) : at::Tensor();
@@ -171,6 +242,11 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
     sum.points += r.points;
     sum.scans.push_back(r);
     if (progress) progress(EvalProgress{static_cast<int64_t>(k + 1), static_cast<int64_t>(items.size()), it.id});
+  }
+  if (submission == "nuscenes") {
+    fs::create_directories(out / o.submission.split);
+    io::write_text_atomically((out / o.submission.split / "submission.json").string(),
+                              nuscenes_submission_meta(o.submission).dump(2) + "\n");
   }
   sum.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return sum;

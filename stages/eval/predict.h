@@ -11,6 +11,7 @@
 #include "limoe/viz/bev.h"
 #include "stages/eval/evaluate.h"
 #include "stages/eval/segmentor.h"
+#include "stages/eval/submission.h"
 
 namespace limoe::stages {
 
@@ -27,13 +28,17 @@ struct InferOptions {
   std::string label_dir = "labels";   // dataset roots (KITTI layout)
   std::vector<std::string> sequences;  // dataset roots (KITTI layout); empty = all
   int64_t max_scans = 0;               // 0 = all
+  std::string version;                 // dataset roots (nuScenes layout): table folder; "" = the only one
+  int64_t tta = 1;                     // test-time augmentation views (tta.h; 1 = none)
+  SubmissionOptions submission;        // benchmark layout (submission.h); format "" = the files below
 };
 
 struct InferredScan {
   std::string id;
   int64_t points = 0;
   bool has_labels = false;
-  std::string label_file, ply_file, bev_file, error_file;  // "" when not written
+  std::string label_file, ply_file, bev_file, error_file;  // "" when not written (label_file: the
+                                                          // lidarseg .bin of a nuScenes submission)
 };
 
 struct InferSummary {
@@ -45,7 +50,10 @@ struct InferSummary {
 
 // Output names: scan files -> <out>/<stem>.label (+ .ply, _pred.png, _error.png); KITTI dataset
 // roots -> <out>/sequences/SS/predictions/NNNNNN.* (the SemanticKITTI submission layout);
-// nuScenes roots -> <out>/<lidar file name without .pcd.bin>.*. Ground truth is used for error
+// nuScenes roots -> <out>/<lidar file name without .pcd.bin>.*. submission.format "semantickitti":
+// KITTI roots only, the layout above; "nuscenes": nuScenes roots only, <out>/lidarseg/<split>/
+// <lidar sample_data token>_lidarseg.bin (uint8 challenge ids, one per keyframe point) and
+// <out>/<split>/submission.json, no .label / PLY / BEV. Ground truth is used for error
 // maps only: beside a scan file as <stem>.label (same folder or ../labels/), in a dataset its
 // labels. Throws naming the file on unreadable / truncated scans, label count mismatches, and
 // when no label map is known for writing raw ids.

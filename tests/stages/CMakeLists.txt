@@ -11,6 +11,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_augment.cc
   test_data_loader.cc
   test_trainer.cc
+  test_best_checkpoint.cc
   test_distributed.cc
 )
 
@@ -30,6 +31,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 # --- cml, sms, analysis ---
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_cml_fixtures.cc
+  eval_fixtures.cc
   test_cml.cc
   test_sms.cc
   test_analysis.cc
@@ -39,6 +41,8 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_eval_segmentor.cc
   test_eval_runner.cc
+  test_tta.cc
+  test_submission.cc
 )
 
 # --- export ---

@@ -1,6 +1,8 @@
 // TinyTask: a seeded regression stream with dropout, small enough for many full runs per test.
 #include "tests/stages/engine_fixtures.h"
 
+#include <sstream>
+
 namespace limoe::test {
 
 TinyNetImpl::TinyNetImpl(double dropout) {
@@ -56,6 +58,16 @@ stages::EngineConfig tiny_engine_config(int64_t batch_size, int64_t epochs, int 
   c.optimizer.groups = {stages::ParamGroupConfig{"backbone.", std::nullopt, 0.1, std::nullopt}};
   c.scheduler = stages::SchedulerConfig{};
   return c;
+}
+
+stages::RunOptions quiet_tiny_run(const std::filesystem::path& dir) {
+  stages::RunOptions o;
+  o.work_dir = dir.string();
+  o.progress = false;
+  o.resolved_config = {{"stage", "tiny"}};
+  static std::ostringstream sink;
+  o.log_stream = &sink;
+  return o;
 }
 
 }  // namespace limoe::test

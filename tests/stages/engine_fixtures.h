@@ -4,6 +4,7 @@
 
 #include <torch/torch.h>
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,9 @@ class TinyTask : public stages::Task {
   int64_t items_;
   double dropout_;
 };
+
+// Run options for the tiny task in `dir`: no progress output, messages to a sink, stage "tiny".
+stages::RunOptions quiet_tiny_run(const std::filesystem::path& dir);
 
 // An engine config for the tiny task (all keys explicit so tests read like configs).
 stages::EngineConfig tiny_engine_config(int64_t batch_size, int64_t epochs, int num_workers, uint64_t seed = 7);

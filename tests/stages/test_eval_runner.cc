@@ -19,6 +19,7 @@
 #include "stages/eval/predict.h"
 #include "stages/eval/segmentor.h"
 #include "stages/probe/segmentation_task.h"
+#include "tests/stages/eval_fixtures.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
@@ -30,28 +31,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A probe of a tiny MinkUNet trained 2 steps on mixture_dataset(), loaded back (once per process).
-const limoe::stages::LoadedSegmentor& probe_model() {
-  static const limoe::stages::LoadedSegmentor model = [] {
-    nlohmann::json j = {{"model", {{"backbone", limoe::test::tiny_backbone("minkunet34-tiny")}}},
-                        {"data", {{"train", {{"root", limoe::test::mixture_dataset().string()},
-                                             {"label_map", "synthetic"},
-                                             {"cameras", {"none"}}}}}},
-                        {"probe", {{"loss", {{"ce", 1.0}, {"lovasz", 0.0}}}}},
-                        {"augment", limoe::test::no_augment()}};
-    j = limoe::test::with_engine(j, 2, 0.05);
-    limoe::config::ConfigObject root(j, "", "test");
-    auto engine = limoe::stages::EngineConfig::read(root);
-    auto cfg = limoe::stages::SegmentationConfig::read(root, limoe::stages::SegmentationMode::kLinearProbe);
-    root.finish();
-    limoe::stages::SegmentationTask task(cfg);
-    const fs::path dir = limoe::test::scratch_dir("eval_runner_probe");
-    limoe::stages::Trainer t(task, engine, limoe::test::quiet_run(dir, j));
-    t.train();
-    return limoe::stages::load_segmentor(dir.string());
-  }();
-  return model;
-}
+// A probe of a tiny MinkUNet trained 2 steps on mixture_dataset() (tests/stages/eval_fixtures.h).
+const limoe::stages::LoadedSegmentor& probe_model() { return limoe::test::tiny_probe_on_mixture(); }
 
 limoe::stages::EvalData mixture_data() {
   limoe::stages::EvalData d;
@@ -80,7 +61,7 @@ TEST_CASE("EvalResult: per-class counts, IoU, mIoU, accuracy and the confusion m
   const nlohmann::json j = r.to_json();
   CHECK(j["confusion"] == nlohmann::json({{3, 1, 0}, {0, 2, 2}, {0, 0, 0}}));
   // a: TP 3, FP 0, FN 1 -> 3/4; b: TP 2, FP 1, FN 2 -> 2/5; c: TP 0, FP 2, FN 0 -> 0.
-  CHECK(j["per_class"][0] == nlohmann::json({{"class", "a"}, {"iou", 75.0}, {"tp", 3}, {"fp", 0}, {"fn", 1}, {"points", 4}}));
+  CHECK(j["per_class"][0] == nlohmann::json({{"class", "a"}, {"iou", 75.0}, {"acc", 75.0}, {"tp", 3}, {"fp", 0}, {"fn", 1}, {"points", 4}}));
   CHECK(j["per_class"][1]["iou"].get<double>() == Approx(40.0));
   CHECK(j["per_class"][1]["fp"] == 1);
   CHECK(j["per_class"][1]["fn"] == 2);
@@ -88,12 +69,19 @@ TEST_CASE("EvalResult: per-class counts, IoU, mIoU, accuracy and the confusion m
   CHECK(j["per_class"][2]["fp"] == 2);
   CHECK(j["miou"].get<double>() == Approx((75.0 + 40.0 + 0.0) / 3));
   CHECK(j["accuracy"].get<double>() == Approx(100.0 * 5 / 8));
+  // accuracy per class: a 3/4, b 2/4, c no ground truth (null, left out of mAcc).
+  CHECK(j["acc"]["b"].get<double>() == Approx(50.0));
+  CHECK(j["acc"]["c"].is_null());
+  CHECK(j["per_class"][2]["acc"].is_null());
+  CHECK(j["macc"].get<double>() == Approx(62.5));
   CHECK(j["points"] == 8);
   CHECK(j["scans_per_second"].get<double>() == Approx(0.5));
   const std::string table = limoe::stages::format_eval_table(r, true);
   CHECK(table.find("75.00") != std::string::npos);
   CHECK(table.find("38.33") != std::string::npos);  // mIoU
-  CHECK(table.find("62.50") != std::string::npos);  // accuracy
+  CHECK(table.find("62.50") != std::string::npos);  // accuracy (and mAcc: 3/4 and 2/4 by class)
+  CHECK(table.find("mAcc") != std::string::npos);
+  CHECK(table.find("Acc %") != std::string::npos);
   CHECK(table.find("confusion matrix") != std::string::npos);
 }
 

@@ -39,15 +39,7 @@ struct RecordingHook : limoe::stages::Hook {
   }
 };
 
-RunOptions quiet_options(const fs::path& dir) {
-  RunOptions o;
-  o.work_dir = dir.string();
-  o.progress = false;
-  o.resolved_config = {{"stage", "tiny"}};
-  static std::ostringstream sink;
-  o.log_stream = &sink;
-  return o;
-}
+RunOptions quiet_options(const fs::path& dir) { return limoe::test::quiet_tiny_run(dir); }
 
 size_t count(const std::vector<std::string>& v, const std::string& s) {
   return static_cast<size_t>(std::count(v.begin(), v.end(), s));
@@ -119,7 +111,10 @@ TEST_CASE("Trainer: hook order, falling loss, metrics log, checkpoints, config",
   CHECK_FALSE(fs::exists(ck / "step_00000020.ckpt"));
   CHECK(fs::exists(ck / "step_00000040.ckpt"));
   CHECK(fs::exists(ck / "step_00000048.ckpt"));
-  CHECK(fs::read_symlink(ck / "last.ckpt") == "step_00000048.ckpt");
+  // last.ckpt is a plain file with the newest step file's bytes (a hard link), not a symlink.
+  CHECK_FALSE(fs::is_symlink(ck / "last.ckpt"));
+  CHECK(fs::is_regular_file(ck / "last.ckpt"));
+  CHECK(limoe::io::read_file((ck / "last.ckpt").string()) == limoe::io::read_file((ck / "step_00000048.ckpt").string()));
   const auto c = limoe::stages::load_checkpoint((ck / "last.ckpt").string());
   CHECK(c.step == 48);
   CHECK(c.epoch == 6);

@@ -225,3 +225,8 @@ foreach(scenario lock sigterm sigint kill9 enospc export_full)
     ${PROBE_CFG} ${EVD}/data ${REL}/faults ${scenario})
   set_tests_properties(tool.fault_${scenario} PROPERTIES TIMEOUT 600 DEPENDS tool.eval_train)
 endforeach()
+
+# 6. infer --submission nuscenes (devkit rules), eval --tta / mAcc, best.ckpt and cp -r (tests/tools/submission_tests.sh)
+add_test(NAME tool.submission COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/submission_tests.sh $<TARGET_FILE:limoe_train>
+  ${PROJECT_SOURCE_DIR} ${SCRATCH})
+set_tests_properties(tool.submission PROPERTIES TIMEOUT 600)

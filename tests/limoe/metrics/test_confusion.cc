@@ -73,3 +73,24 @@ TEST_CASE("confusion matrix rejects ids out of range and mismatched sizes", "[me
   ConfusionMatrix other(4);
   CHECK_THROWS(cm.merge(other));
 }
+
+TEST_CASE("per-class accuracy and mAcc by hand", "[metrics]") {
+  // 4 classes, ignore = 4.
+  //   target: 0 0 0 0 1 1 2 4 4
+  //   pred:   0 0 0 1 1 0 3 2 2
+  // class 0: 3 of 4 right; class 1: 1 of 2; class 2: 0 of 1; class 3: no ground truth (only
+  // predicted once) -> undefined accuracy although its IoU (0 / 1) is defined.
+  ConfusionMatrix cm(4);
+  cm.update(at::tensor({0, 0, 0, 1, 1, 0, 3, 2, 2}, at::kLong), at::tensor({0, 0, 0, 0, 1, 1, 2, 4, 4}, at::kLong));
+  const auto acc = cm.class_accuracy();
+  REQUIRE(acc.size() == 4);
+  CHECK(acc[0] == Approx(0.75));
+  CHECK(acc[1] == Approx(0.5));
+  CHECK(acc[2] == 0.0);
+  CHECK(std::isnan(acc[3]));
+  CHECK_FALSE(std::isnan(cm.iou()[3]));
+  CHECK(cm.macc() == Approx((0.75 + 0.5 + 0.0) / 3.0));
+  // overall accuracy weights points, mAcc weights classes: 4 / 7 vs 5 / 12.
+  CHECK(cm.accuracy() == Approx(4.0 / 7.0));
+  CHECK(ConfusionMatrix(3).macc() == 0.0);
+}
