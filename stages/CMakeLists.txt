@@ -71,6 +71,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   export/script_nets.cc
   export/export_model.cc
   export/export_checkpoint.cc
+  export/export_tta.cc
 )
 
 # --- convert: upstream checkpoints in and out ---

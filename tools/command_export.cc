@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "stages/export/export_model.h"
+#include "stages/export/export_tta.h"
 #include "tools/commands.h"
 #include "tools/eval_options.h"
 #include "tools/output_checks.h"
@@ -34,16 +35,17 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
     global.action = [args] {
       if (!std::filesystem::exists(args->checkpoint))
         throw std::runtime_error(args->checkpoint + ": no such checkpoint file or folder");
-      refuse_export_tta(args->tta);
       check_output_file("--out", args->out, {{"--checkpoint", checkpoint_file_of(args->checkpoint)}}, args->force);
       const auto t0 = std::chrono::steady_clock::now();
       const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);
+      stages::bake_tta_into_export(args->out, args->tta);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::string nets;
       for (const auto& n : meta["nets"]) nets += (nets.empty() ? "" : " + ") + n["type"].get<std::string>();
       std::cout << "exported " << meta["stage"].get<std::string>() << " model (" << nets << ", "
                 << meta["num_classes"].get<int64_t>() << " classes) from " << meta["source"].get<std::string>()
-                << " to " << args->out << " in " << s << " s\n";
+                << (args->tta > 1 ? ", TTA " + std::to_string(args->tta) + " views baked in" : "") << " to " << args->out
+                << " in " << s << " s\n";
     };
   });
 }

@@ -53,14 +53,4 @@ inline void add_submission_options(CLI::App* app, stages::SubmissionOptions& s, 
   app->add_option("--version", version, "nuScenes roots: table folder (e.g. v1.0-test; default: the only one)");
 }
 
-// export keeps one view per forward call: TTA is not baked into the TorchScript file (its
-// generated forward is a single pass; docs/export.md §TTA says how to vote around it).
-inline void refuse_export_tta(int64_t tta) {
-  if (tta > 1)
-    throw std::invalid_argument("export --tta " + std::to_string(tta) +
-                                ": TTA is not baked into exported TorchScript files (forward is one view); use "
-                                "`limoe_train eval|infer --tta " + std::to_string(tta) +
-                                "` or vote around the exported forward as docs/export.md shows");
-}
-
 }  // namespace limoe::tools

@@ -9,10 +9,8 @@
 #include <utility>
 
 namespace limoe::stages {
-namespace {
 
-// cos / sin of 2π·turn/turns, exact at multiples of a quarter turn.
-std::pair<double, double> tta_cos_sin(int64_t turn, int64_t turns) {
+std::pair<double, double> TtaView::cos_sin() const {
   if ((4 * turn) % turns == 0) {
     switch ((4 * turn / turns) % 4) {
       case 0: return {1.0, 0.0};
@@ -24,8 +22,6 @@ std::pair<double, double> tta_cos_sin(int64_t turn, int64_t turns) {
   const double a = 2.0 * M_PI * static_cast<double>(turn) / static_cast<double>(turns);
   return {std::cos(a), std::sin(a)};
 }
-
-}  // namespace
 
 std::string TtaView::name() const {
   std::string s = flip_y ? "flip y" : "";
@@ -56,7 +52,7 @@ at::Tensor apply_tta_view(const at::Tensor& points, const TtaView& v) {
   if (v.turn == 0 && !v.flip_y) return out;
   const at::Tensor x = points.select(1, 0);
   const at::Tensor y = v.flip_y ? points.select(1, 1).neg() : points.select(1, 1);
-  const auto [c, s] = tta_cos_sin(v.turn, v.turns);
+  const auto [c, s] = v.cos_sin();
   out.select(1, 0).copy_(x * c - y * s);
   out.select(1, 1).copy_(x * s + y * c);
   return out;

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "backbones/backbone.h"
@@ -17,12 +18,13 @@
 
 namespace limoe::stages {
 
-// One augmented copy: y -> -y first when `flip_y`, then a rotation by `quarter`-exact angle
-// 2π·turn/turns about z. Only x and y change; z, intensity and the point order stay.
+// One augmented copy: y -> -y first when `flip_y`, then a rotation by 2π·turn/turns about z. Only x and y change; z, intensity and the point order stay.
 struct TtaView {
   int64_t turn = 0, turns = 1;
   bool flip_y = false;
-  std::string name() const;  // e.g. "rot 90°", "flip y + rot 180°"
+  std::string name() const;  // e.g. "identity", "flip y + rot 90 deg"
+  // cos and sin of the angle, exactly 0 / ±1 at multiples of a quarter turn.
+  std::pair<double, double> cos_sin() const;
 };
 
 inline constexpr int64_t kMaxTta = 32;

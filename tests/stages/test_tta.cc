@@ -2,6 +2,7 @@
 // equals a slow reference that flips / rotates the scan here, runs the model per copy and sums
 // softmaxes; models invariant or odd under the flips by construction; SMS-style several outputs;
 // bad N names the option.
+#include <torch/script.h>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -13,6 +14,8 @@
 #include "stages/eval/evaluate.h"
 #include "stages/eval/segmentor.h"
 #include "stages/eval/tta.h"
+#include "stages/export/export_model.h"
+#include "stages/export/export_tta.h"
 #include "tests/stages/eval_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
@@ -183,4 +186,23 @@ TEST_CASE("evaluate_segmentor --tta: N = 1 equals no TTA; N = 4 counts the refer
   CHECK(plain.to_json()["tta"] == 1);
   d.tta = 3;
   CHECK_THROWS_WITH(limoe::stages::evaluate_segmentor(model, d), Catch::Contains("--tta 3"));
+}
+
+TEST_CASE("export --tta 4: the baked-in TorchScript vote equals tta_logits of the checkpoint", "[stages][eval][tta][export]") {
+  const auto& model = tta_probe_model();
+  const fs::path out = limoe::test::scratch_dir("tta_export") / "probe_tta4.pt";
+  limoe::stages::export_model(model.path, out.string());
+  limoe::stages::bake_tta_into_export(out.string(), 4);
+  torch::jit::Module m = torch::jit::load(out.string());
+  const limoe::data::Scan scan = tta_test_scan(300, 11);
+  torch::NoGradGuard no_grad;
+  const at::Tensor got = m.forward({scan.points}).toTensor();
+  const at::Tensor want = limoe::stages::tta_logits(model, scan, 4);
+  REQUIRE(got.sizes() == want.sizes());
+  CHECK(torch::allclose(got, want, 1e-4, 1e-5));
+  const nlohmann::json meta = limoe::stages::export_metadata(m);
+  CHECK(meta["tta"] == 4);
+  CHECK(meta["tta_views"].size() == 4);
+  CHECK(m.attr("num_classes").toInt() == model.num_classes);
+  CHECK_THROWS_WITH(limoe::stages::wrap_with_tta(m, 3), Catch::Contains("--tta 3"));
 }

@@ -61,5 +61,7 @@ check_fail "$WORK/nus/samples/LIDAR_TOP" infer --checkpoint "$WORK/run" --input 
 check_fail "SemanticKITTI" infer --checkpoint "$WORK/run" --input "$WORK/nus" --out "$WORK/sub4" --submission semantickitti
 check_fail "--tta 0" eval --checkpoint "$WORK/run" --data "$WORK/nus" --tta 0
 check_fail "--tta 33" infer --checkpoint "$WORK/run" --input "$WORK/nus" --out "$WORK/sub5" --tta 33
-check_fail "not baked" export --checkpoint "$WORK/run" --out "$WORK/m.pt" --tta 4
+check_fail "--tta 3" export --checkpoint "$WORK/run" --out "$WORK/m.pt" --tta 3
+run export export --checkpoint "$WORK/run" --out "$WORK/m.pt" --tta 4 || fail "export --tta 4"
+grep -q "TTA 4 views baked in" "$WORK/export.log" || fail "export --tta 4 does not say so"
 echo "submission tests passed"
