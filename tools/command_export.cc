@@ -6,7 +6,9 @@
 #include <memory>
 
 #include "stages/export/export_model.h"
+#include "stages/export/export_tta.h"
 #include "tools/commands.h"
+#include "tools/eval_options.h"
 #include "tools/output_checks.h"
 
 namespace limoe::tools {
@@ -16,6 +18,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
     std::string checkpoint;
     std::string out;
     bool force = false;
+    int64_t tta = 1;
   };
   auto args = std::make_shared<Args>();
   CLI::App* e = app.add_subcommand(
@@ -27,6 +30,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
   e->add_option("--out", args->out, "Output TorchScript file (written atomically; never an input or a checkpoint)")
       ->required();
   e->add_flag("--force", args->force, "Replace an existing --out file (never a checkpoint)");
+  add_tta_option(e, args->tta);
   e->callback([args, &global] {
     global.action = [args] {
       if (!std::filesystem::exists(args->checkpoint))
@@ -34,12 +38,14 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
       check_output_file("--out", args->out, {{"--checkpoint", checkpoint_file_of(args->checkpoint)}}, args->force);
       const auto t0 = std::chrono::steady_clock::now();
       const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);
+      stages::bake_tta_into_export(args->out, args->tta);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::string nets;
       for (const auto& n : meta["nets"]) nets += (nets.empty() ? "" : " + ") + n["type"].get<std::string>();
       std::cout << "exported " << meta["stage"].get<std::string>() << " model (" << nets << ", "
                 << meta["num_classes"].get<int64_t>() << " classes) from " << meta["source"].get<std::string>()
-                << " to " << args->out << " in " << s << " s\n";
+                << (args->tta > 1 ? ", TTA " + std::to_string(args->tta) + " views baked in" : "") << " to " << args->out
+                << " in " << s << " s\n";
     };
   });
 }
