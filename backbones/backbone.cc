@@ -4,12 +4,22 @@
 #include <ATen/ATen.h>
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "limoe/data/scan.h"
 
 namespace limoe::backbones {
 
 BackboneInput BackboneInput::from_batch(const limoe::data::Batch& batch) {
+  if (batch.points.defined() && batch.points.size(0) == 0 && !batch.scans.empty()) {
+    // Named here, where the scans' files are still known (the nets see only tensors).
+    std::string files;
+    for (size_t i = 0; i < batch.scans.size() && i < 4; ++i) files += (i ? ", " : "") + batch.scans[i].source;
+    if (batch.scans.size() > 4) files += ", ...";
+    throw std::runtime_error(files + ": " + (batch.scans.size() == 1 ? "the scan is empty" : "every scan of the batch is empty") +
+                             " (0 points); a net needs at least one point per batch");
+  }
   BackboneInput in;
   in.points = batch.points;
   in.batch_index = batch.batch_index;

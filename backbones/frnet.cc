@@ -5,6 +5,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <stdexcept>
+#include <string>
+
 #include "limoe/config/config.h"
 #include "ops/frnet_range.h"
 #include "ops/range_project.h"
@@ -56,6 +59,9 @@ at::Tensor point_to_pixel(const at::Tensor& feats, const PixelIndex& p, int64_t 
 
 }  // namespace
 
+constexpr int64_t kMaxRangeHeight = 1024;
+constexpr int64_t kMaxRangeWidth = 16384;
+
 RangeViewOptions RangeViewOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
   config::ConfigObject c(j, json_path, kSource);
   RangeViewOptions o;
@@ -68,8 +74,12 @@ RangeViewOptions RangeViewOptions::from_json(const nlohmann::json& j, const std:
   if (o.projection != "limoe" && o.projection != "upstream")
     c.fail("projection", "expected \"limoe\" or \"upstream\", got \"" + o.projection + "\"");
   if (o.interpolate_width < 0 || o.interpolate_width > (1 << 20)) c.fail("interpolate_width", "must be in [0, 2^20]");
-  if (o.height < 1) c.fail("height", "must be >= 1");
-  if (o.width < 1) c.fail("width", "must be >= 1");
+  // Upper bounds far above any LiDAR's (64 beams x 2048 azimuth steps on SemanticKITTI): a
+  // range image of 1e6 columns would allocate tens of GB per layer before failing somewhere deep.
+  if (o.height < 1 || o.height > kMaxRangeHeight)
+    c.fail("height", "expected 1 to " + std::to_string(kMaxRangeHeight) + " rows, got " + std::to_string(o.height));
+  if (o.width < 1 || o.width > kMaxRangeWidth)
+    c.fail("width", "expected 1 to " + std::to_string(kMaxRangeWidth) + " columns, got " + std::to_string(o.width));
   if (!(o.fov_up > o.fov_down)) c.fail("fov_up", "must be greater than fov_down");
   c.finish();
   return o;
@@ -202,8 +212,10 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
   ForwardStats* st = input.stats;
   const RangeViewOptions& rv = options.range();
   const int64_t H = rv.height, W = rv.width;
-  TORCH_CHECK(input.points.size(1) >= options.in_channels(), "FRNet: points have ",
-              input.points.size(1), " columns, in_channels is ", options.in_channels());
+  if (input.points.size(1) < options.in_channels())
+    throw std::runtime_error("FRNet backbone in_channels: " + std::to_string(options.in_channels()) +
+                             ", but the scans have " + std::to_string(input.points.size(1)) +
+                             " columns (x, y, z, then features); expected 3 to " + std::to_string(input.points.size(1)));
   // FRNet's RangeInterpolation adds points in the holes of a finer image; they take part in the
   // forward and are cut off the outputs at the end.
   const int64_t num_input = input.points.size(0);

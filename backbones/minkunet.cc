@@ -27,6 +27,7 @@ MinkUNetOptions MinkUNetOptions::read(config::ConfigObject& c) {
   o.bn_eps(c.get<double>("bn_eps", o.bn_eps()));
   o.num_classes(c.get<int64_t>("num_classes", o.num_classes()));
   if (c.has("voxel")) o.voxel(VoxelViewOptions::from_json(c.raw("voxel"), c.key_path("voxel")));
+  o.voxel().json_path = c.key_path("voxel");  // errors about the data name the config keys
   c.get<std::string>("type", "");
   try {
     o.validate();

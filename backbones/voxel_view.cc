@@ -5,12 +5,47 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <sstream>
+#include <stdexcept>
 
 #include "limoe/config/config.h"
+#include "ops/hash/coord_hash.h"
 #include "ops/scatter_reduce.h"
 #include "ops/voxelize.h"
 
 namespace limoe::backbones {
+
+namespace {
+
+// The voxel coordinates floor(metric / size) must fit the hash's signed field, and after each
+// scan's minimum is removed they must still fit its non-negative half: refuse a batch whose
+// extent does not, naming the config key, before any kernel sees it.
+void check_voxel_extent(const at::Tensor& metric, const std::array<double, 3>& divide_by,
+                        const VoxelViewOptions& options) {
+  if (metric.size(0) == 0) return;
+  const at::Tensor lo = std::get<0>(metric.min(0)).to(at::kDouble), hi = std::get<0>(metric.max(0)).to(at::kDouble);
+  static const char* const kAxis[3][2] = {{"x", "m"}, {"y", "m"}, {"z", "m"}};
+  static const char* const kCylAxis[3][2] = {{"rho", "m"}, {"phi", "degrees"}, {"z", "m"}};
+  for (int a = 0; a < 3; ++a) {
+    const double first = std::floor(lo[a].item<double>() / divide_by[a]);
+    const double last = std::floor(hi[a].item<double>() / divide_by[a]);
+    const bool fits = first >= static_cast<double>(ops::hash::kCoordMin) &&
+                      last <= static_cast<double>(ops::hash::kCoordMax) &&
+                      last - first <= static_cast<double>(ops::hash::kCoordMax);
+    if (fits) continue;
+    const auto& axis = options.type == "cubic" ? kAxis[a] : kCylAxis[a];
+    std::ostringstream text;
+    text << "voxel view: " << options.json_path << ".size: the points span " << axis[0] << " from "
+         << lo[a].item<double>() << " to " << hi[a].item<double>() << " " << axis[1] << ", voxels "
+         << first << " to " << last << " of size " << options.size[a]
+         << "; the sparse hash holds voxel coordinates in [" << ops::hash::kCoordMin << ", "
+         << ops::hash::kCoordMax << "] spanning at most " << ops::hash::kCoordMax
+         << " voxels per axis: use a larger size";
+    throw std::runtime_error(text.str());
+  }
+}
+
+}  // namespace
 
 VoxelViewOptions VoxelViewOptions::from_json(const nlohmann::json& j, const std::string& json_path) {
   config::ConfigObject c(j, json_path, "backbone config");
@@ -22,6 +57,7 @@ VoxelViewOptions VoxelViewOptions::from_json(const nlohmann::json& j, const std:
   o.feature = c.get<std::string>("feature", o.feature);
   o.quantize = c.get<std::string>("quantize", o.quantize);
   c.finish();
+  o.json_path = json_path;
   o.validate(json_path);
   return o;
 }
@@ -47,8 +83,15 @@ VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_i
   TORCH_CHECK(points.dim() == 2 && points.size(1) >= 3 && points.scalar_type() == at::kFloat,
               "voxel view: points must be [P, >=3] float32, got ", points.sizes(), " ",
               points.scalar_type());
-  TORCH_CHECK(in_channels >= 1 && in_channels <= points.size(1), "voxel view: in_channels ",
-              in_channels, " but points have ", points.size(1), " columns");
+  if (in_channels < 1 || in_channels > points.size(1)) {
+    // json_path is "<backbone>.voxel": in_channels is the backbone's key.
+    const std::string& path = options.json_path;
+    const size_t dot = path.rfind('.');
+    const std::string key = (dot == std::string::npos ? std::string("backbone") : path.substr(0, dot)) + ".in_channels";
+    throw std::runtime_error(key + ": " + std::to_string(in_channels) + ", but the scans have " +
+                             std::to_string(points.size(1)) + " columns (x, y, z, then features); expected 1 to " +
+                             std::to_string(points.size(1)));
+  }
   at::Tensor xyz = points.slice(1, 0, 3);
   at::Tensor metric;  // [P, 3] in the units `size` divides
   if (options.type == "cubic") {
@@ -68,6 +111,7 @@ VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_i
     metric = at::round(metric / size).contiguous();
     divide_by = {1.0, 1.0, 1.0};
   }
+  check_voxel_extent(metric, divide_by, options);
   auto [raw_coords, inverse] = ops::voxelize(metric, batch_index, divide_by);
   // Per-scan minimum, so coordinates are >= 0 (the sparse ops pack non-negative keys) while the
   // grid stays aligned to the metric origin.

@@ -17,6 +17,8 @@ struct VoxelViewOptions {
   // "floor": floor(metric / size) (ours); "round": round(metric / float32(size)) computed in
   // float32 with ties to even, mmdetection3d's `voxel_type='minkunet'` rule (docs/interop.md).
   std::string quantize = "floor";
+  // Where `size` came from, for errors about the data (from_json sets it).
+  std::string json_path = "voxel";
 
   // Strict reader of {"type", "size", "feature", "quantize"}; errors name `json_path`.
   static VoxelViewOptions from_json(const nlohmann::json& j, const std::string& json_path);
@@ -31,7 +33,8 @@ struct VoxelView {
 };
 
 // points [P, C>=3] float32 (x, y, z, features...), batch_index [P] int64, batch_size >= 1.
-// Feature columns are the first `in_channels` of `points`.
+// Feature columns are the first `in_channels` of `points`. Throws naming `<json_path>.size` when
+// the batch spans more voxels per axis than the sparse hash packs (a size too small for the data).
 VoxelView compute_voxel_view(const at::Tensor& points, const at::Tensor& batch_index,
                              int64_t batch_size, int64_t in_channels,
                              const VoxelViewOptions& options);

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs every Debian package LiMoE-cpp needs to build, test and run (safe to run twice).
 # Not for: building the project (see scripts/build.sh).
+#   scripts/install_deps.sh            what the build, the tests and CI need
+#   scripts/install_deps.sh --fuzz     also clang and libFuzzer's runtime, for fuzz/ (scripts/fuzz.sh);
+#                                      CI does not install them
 set -euo pipefail
 
 PKGS=(
@@ -12,6 +15,10 @@ PKGS=(
   nlohmann-json3-dev catch2 libcli11-dev
   libtcmalloc-minimal4
 )
+
+# Fuzz-only: clang 14 and its compiler-rt (libFuzzer, -fsanitize=fuzzer). Not in the default set.
+FUZZ_PKGS=(clang libclang-rt-14-dev)
+if [ "${1:-}" = "--fuzz" ]; then PKGS+=("${FUZZ_PKGS[@]}"); fi
 
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

@@ -8,6 +8,7 @@
 #include "limoe/io/atomic_file.h"
 #include "stages/analysis/analyze.h"
 #include "tools/commands.h"
+#include "tools/output_checks.h"
 
 namespace limoe::tools {
 namespace fs = std::filesystem;
@@ -22,7 +23,21 @@ struct AnalyzeArgs {
   std::string out;
   std::string split;
   int64_t max_scans = 0;
+  bool force = false;
 };
+
+// The output folder: the same rules as every command's (docs/reliability.md section 1): not an
+// input (the checkpoint, the config, a data root), and a non-empty folder only when it is an
+// earlier analyze output (it holds one of the files analyze writes) or with --force.
+void check_analyze_out(const std::string& out, const stages::analysis::AnalyzeOptions& o, const std::string& config_path,
+                       bool force) {
+  std::vector<io::InputPath> inputs = config_data_roots(o.config);
+  inputs.push_back({"--checkpoint", o.checkpoint, true});
+  inputs.push_back({"--config", config_path, true});
+  io::refuse_output_over_inputs("--out", out, inputs, false);
+  const bool earlier = fs::exists(fs::path(out) / "cml_beam_eval.csv") || fs::exists(fs::path(out) / "sms_eval.json");
+  if (!earlier) io::refuse_foreign_output_folder("--out", out, "cml_beam_eval.csv", "limoe_train analyze", force);
+}
 
 void run_analyze(const AnalyzeArgs& a) {
   stages::analysis::AnalyzeOptions o;
@@ -41,6 +56,7 @@ void run_analyze(const AnalyzeArgs& a) {
   }
   if (!fs::exists(o.checkpoint)) throw std::runtime_error(o.checkpoint + ": checkpoint not found");
   o.out_dir = !a.out.empty() ? a.out : !a.run_dir.empty() ? (fs::path(a.run_dir) / "loadings").string() : "loadings";
+  check_analyze_out(o.out_dir, o, config_path, a.force);
   o.max_scans = a.max_scans;
   o.split = a.split;
   const auto r = stages::analysis::analyze_run(o);
@@ -59,6 +75,7 @@ void register_analyze_command(CLI::App& app, GlobalOptions& global) {
   a->add_option("--set", an->overrides, "Override a config value: --set key.path=value (repeatable)")->take_all();
   a->add_option("--checkpoint", an->checkpoint, "Checkpoint instead of <run>/checkpoints/last.ckpt");
   a->add_option("--out,-o", an->out, "Output folder (default <run>/loadings)");
+  a->add_flag("--force", an->force, "Write into a non-empty --out that is not an earlier analyze output");
   a->add_option("--split", an->split, "Dataset to measure on: train (CML default) or val (SMS default)");
   a->add_option("--max-scans", an->max_scans, "Use only the first N scans (0 = all)")->capture_default_str()->check(CLI::NonNegativeNumber);
   a->callback([an, &global] { global.action = [an] { run_analyze(*an); }; });

@@ -23,6 +23,7 @@
 
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/output_guard.h"
 #include "stages/export/export_model.h"
 #include "stages/registry.h"
 #include "tools/commands.h"
@@ -41,6 +42,7 @@ struct DemoArgs {
   bool quick = false;
   bool quiet = false;
   bool ablation = false;
+  bool force = false;
 };
 
 // Sizes of one demo. The full sizes are chosen so the whole run fits 15 minutes on 2 cores;
@@ -165,9 +167,14 @@ std::string fmt(const json& eval) {
 void check_args(const DemoArgs& a, const DemoSizes& z) {
   const fs::path p = fs::path(a.out) / "demo_args.json";
   const json now = {{"scans", z.train_scans}, {"seed", a.seed}, {"quick", a.quick}};
+  // A folder without demo_args.json is not a demo's: refuse to mix the demo's data/, runs/ and
+  // results into it, as for every output folder (docs/reliability.md section 1).
+  io::refuse_foreign_output_folder("--out", a.out, "demo_args.json", "limoe_train demo", a.force);
   if (fs::exists(p)) {
     std::ifstream in(p);
-    const json before = json::parse(in);
+    const json before = json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (before.is_discarded())
+      throw std::runtime_error(p.string() + ": not valid JSON (a demo writes it at its start); delete it or give another --out");
     if (before != now)
       throw std::runtime_error(p.string() + ": this folder holds a demo run with other arguments (" + before.dump() +
                                "); give another --out or delete it");
@@ -406,6 +413,7 @@ void register_demo_command(CLI::App& app, GlobalOptions& global) {
   d->add_option("--seed", args->seed, "Seed of the world, the pretraining and the downstream runs")->capture_default_str();
   d->add_flag("--quick", args->quick, "Smoke size (seconds; the numbers mean nothing)");
   d->add_flag("--ablation", args->ablation, "Also the expert-subset ablation (CML and SMS with each pair)");
+  d->add_flag("--force", args->force, "Use a non-empty --out that holds no earlier demo (files of the same name are replaced)");
   d->add_flag("--quiet,-q", args->quiet, "No progress bars of the training runs (the step lines stay)");
   d->callback([args, &global] { global.action = [args] { run_demo(*args); }; });
 }

@@ -15,6 +15,7 @@
 #include "stages/engine/launcher.h"
 #include "stages/registry.h"
 #include "tools/commands.h"
+#include "tools/output_checks.h"
 #include "tools/stage_cli.h"
 
 namespace limoe::tools {
@@ -80,6 +81,7 @@ void run_stage_command(const std::string& stage, const StageCliArgs& a, const Gl
   run.source = a.config;
   run.config = config::resolve_config(a.config, a.overrides);
   run.options.work_dir = a.work_dir.empty() ? default_work_dir(a.config) : a.work_dir;
+  check_work_dir(run.options.work_dir, run.config);
   run.options.resume = a.resume;
   run.options.resolved_config = run.config;
   run.options.progress = !a.quiet;

@@ -17,11 +17,14 @@
 namespace limoe::data {
 namespace {
 
+void check_image_side(const std::vector<uint8_t>& bytes, const std::string& path, const std::string& what);
+
 // Decoding from our own byte buffer (instead of cv::imread) lets a missing file and an
 // undecodable one give different messages.
 cv::Mat decode(const std::string& path, int flags, const std::string& what) {
   const std::vector<uint8_t> bytes = read_file_bytes(path, what);
   if (bytes.empty()) throw std::runtime_error(path + ": " + what + " is empty");
+  check_image_side(bytes, path, what);
   cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<uint8_t*>(bytes.data()));
   cv::Mat img;
   try {
@@ -36,6 +39,47 @@ cv::Mat decode(const std::string& path, int flags, const std::string& what) {
 
 uint32_t be32(const uint8_t* p) {
   return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | uint32_t(p[3]);
+}
+
+// Width and height from a PNG IHDR or the first JPEG start-of-frame, without decoding.
+ImageSize image_size_of_bytes(const std::vector<uint8_t>& b, const std::string& path) {
+  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() >= 24 && std::memcmp(b.data(), kPng, 8) == 0 && std::memcmp(b.data() + 12, "IHDR", 4) == 0)
+    return {be32(b.data() + 16), be32(b.data() + 20)};
+  if (b.size() >= 4 && b[0] == 0xFF && b[1] == 0xD8) {
+    // Walk the JPEG markers to the first start-of-frame (SOF0..SOF15 except DHT/JPG/DAC).
+    size_t i = 2;
+    while (i + 9 < b.size()) {
+      if (b[i] != 0xFF) break;
+      const uint8_t marker = b[i + 1];
+      if (marker == 0xFF) { ++i; continue; }
+      const size_t len = (size_t(b[i + 2]) << 8) | b[i + 3];
+      if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+        const int64_t h = (int64_t(b[i + 5]) << 8) | b[i + 6];
+        const int64_t w = (int64_t(b[i + 7]) << 8) | b[i + 8];
+        return {w, h};
+      }
+      i += 2 + len;
+    }
+    throw std::runtime_error(path + ": JPEG has no readable frame header");
+  }
+  throw std::runtime_error(path + ": not a PNG or JPEG image (cannot read its size)");
+}
+
+// The largest camera image side decoded (nuScenes 1600 x 900, KITTI 1242 x 375; the same bound as
+// the tools' --image-width/height): a larger header is refused before OpenCV allocates the pixels.
+constexpr int64_t kMaxImageSide = 8192;
+
+void check_image_side(const std::vector<uint8_t>& bytes, const std::string& path, const std::string& what) {
+  ImageSize size{};
+  try {
+    size = image_size_of_bytes(bytes, path);
+  } catch (const std::runtime_error&) {
+    return;  // no readable header: imdecode says what is wrong
+  }
+  if (size.width < 1 || size.height < 1 || size.width > kMaxImageSide || size.height > kMaxImageSide)
+    throw std::runtime_error(path + ": " + what + " is " + std::to_string(size.width) + " x " + std::to_string(size.height) +
+                             " pixels; expected 1 to " + std::to_string(kMaxImageSide) + " per side");
 }
 
 void encode_and_write(const std::string& path, const cv::Mat& img) {
@@ -79,28 +123,7 @@ at::Tensor read_mask_png(const std::string& path) {
 }
 
 ImageSize read_image_size(const std::string& path) {
-  const std::vector<uint8_t> b = read_file_bytes(path, "image");
-  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (b.size() >= 24 && std::memcmp(b.data(), kPng, 8) == 0 && std::memcmp(b.data() + 12, "IHDR", 4) == 0)
-    return {be32(b.data() + 16), be32(b.data() + 20)};
-  if (b.size() >= 4 && b[0] == 0xFF && b[1] == 0xD8) {
-    // Walk the JPEG markers to the first start-of-frame (SOF0..SOF15 except DHT/JPG/DAC).
-    size_t i = 2;
-    while (i + 9 < b.size()) {
-      if (b[i] != 0xFF) break;
-      const uint8_t marker = b[i + 1];
-      if (marker == 0xFF) { ++i; continue; }
-      const size_t len = (size_t(b[i + 2]) << 8) | b[i + 3];
-      if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
-        const int64_t h = (int64_t(b[i + 5]) << 8) | b[i + 6];
-        const int64_t w = (int64_t(b[i + 7]) << 8) | b[i + 8];
-        return {w, h};
-      }
-      i += 2 + len;
-    }
-    throw std::runtime_error(path + ": JPEG has no readable frame header");
-  }
-  throw std::runtime_error(path + ": not a PNG or JPEG image (cannot read its size)");
+  return image_size_of_bytes(read_file_bytes(path, "image"), path);
 }
 
 void write_image_png(const std::string& path, const at::Tensor& rgb) {

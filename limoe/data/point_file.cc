@@ -4,7 +4,9 @@
 #include <ATen/ATen.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstring>
+#include <sstream>
 #include <stdexcept>
 #include <vector>
 
@@ -30,6 +32,18 @@ at::Tensor read_float_records(const std::string& path, int64_t floats_per_point,
       throw std::runtime_error(path + ": point " + std::to_string(i / floats_per_point) + " field " +
                                std::to_string(i % floats_per_point) + " is " +
                                (std::isnan(v[i]) ? "NaN" : "infinite") + " in " + what);
+  const int64_t coordinate_fields = std::min<int64_t>(floats_per_point, 3);
+  for (int64_t p = 0; p < n; ++p)
+    for (int64_t f = 0; f < coordinate_fields; ++f) {
+      const float value = v[p * floats_per_point + f];
+      if (std::fabs(value) > kMaxPointCoordinate) {
+        std::ostringstream text;
+        text << path << ": point " << p << " has " << "xyz"[f] << " = " << value << " in " << what
+             << "; expected |x|, |y|, |z| <= " << kMaxPointCoordinate
+             << " m (no LiDAR measures that far: the file is corrupt or not a point file)";
+        throw std::runtime_error(text.str());
+      }
+    }
   return out;
 }
 

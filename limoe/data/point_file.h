@@ -9,9 +9,17 @@
 
 namespace limoe::data {
 
+// Largest |x|, |y|, |z| (metres, sensor frame) a point file may hold. No automotive LiDAR measures
+// beyond a few hundred metres; a larger value is a corrupt or foreign file, and it would reach
+// the voxel hash (which packs +-65535 voxels per axis) as a coordinate it cannot hold.
+constexpr double kMaxPointCoordinate = 1e4;
+
 // Reads `floats_per_point` float32 per point. Returns [N, floats_per_point] float32.
-// Throws naming the file when it is missing, its size is not a multiple of the record, or a
-// value is NaN/Inf (naming the first such point).
+// Throws naming the file when it is missing, its size is not a multiple of the record, a value
+// is NaN/Inf, or one of the first three fields (x, y, z) has |value| > kMaxPointCoordinate
+// (naming the first such point). Such a file is refused whole rather than its bad points
+// dropped: predictions (.label), labels and metrics are one per input point, and dropping points
+// would shift every later label against its point (docs/reliability.md section 7).
 at::Tensor read_float_records(const std::string& path, int64_t floats_per_point, const std::string& what);
 
 // Reads uint32 per point and returns [N] int64 of (value & 0xFFFF), the SemanticKITTI semantic

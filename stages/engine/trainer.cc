@@ -238,8 +238,23 @@ Checkpoint Trainer::make_checkpoint() {
 
 void Trainer::save_checkpoint(const std::string& path) {
   Checkpoint c = make_checkpoint();
-  if (dist_->is_lead()) stages::save_checkpoint(path, c);
-  dist_->barrier();
+  // Only the lead writes; its outcome travels to every rank in place of a bare barrier, so a
+  // failed write (full disk) ends all ranks with an error instead of leaving the others waiting
+  // for a lead that is gone (they used to sit in the barrier until the group timed out).
+  std::string error;
+  if (dist_->is_lead()) {
+    try {
+      stages::save_checkpoint(path, c);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  torch::Tensor failed = torch::full({1}, error.empty() ? 0.0f : 1.0f);
+  dist_->broadcast(failed, 0);
+  if (!error.empty()) throw std::runtime_error(error);
+  if (failed.item<float>() != 0.0f)
+    throw std::runtime_error(path + ": rank 0 could not write this checkpoint (its own message says why); rank " +
+                             std::to_string(dist_->rank()) + " stops with it");
 }
 
 StepResult Trainer::run_step(TrainBatch& batch, double data_time) {

@@ -140,9 +140,12 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
     scan.cameras.clear();
     data::validate_scan(scan, C);
     if (it.out_stem.empty()) it.out_stem = scan_stem(fs::path(scan.source));
-    const data::Batch batch = data::collate({scan});
+    // An empty scan has an empty prediction (an empty .label file, one row per point); the
+    // nets need at least one point, so it does not go through the model.
     const auto tf = Clock::now();
-    const at::Tensor logits = model.logits(backbones::BackboneInput::from_batch(batch));
+    const at::Tensor logits = scan.num_points() == 0
+                                  ? at::zeros({0, C}, at::kFloat)
+                                  : model.logits(backbones::BackboneInput::from_batch(data::collate({scan})));
     sum.forward_seconds += std::chrono::duration<double>(Clock::now() - tf).count();
     if (logits.dim() != 2 || logits.size(0) != scan.num_points())
       throw std::runtime_error(scan.source + ": the model gave " + std::to_string(logits.size(0)) + " rows for " +

@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
+#include <tuple>
+
 #include "backbones/frnet.h"
 #include "backbones/minkunet.h"
 #include "backbones/registry.h"
@@ -159,6 +161,17 @@ TEST_CASE("backbone configs are strict and errors name the JSON path", "[backbon
   f = limoe::test::base_backbone_config("frnet.json");
   f["width"] = "wide";
   CHECK_THAT(error_of([&] { bb::build_backbone(f); }), Catch::Contains("model.backbone.width"));
+  // Range-image sizes: 0, negative and a 1e6-wide image are refused naming the key and the bounds.
+  for (const auto& [key, value, expected] :
+       std::vector<std::tuple<std::string, int64_t, std::string>>{{"width", 0, "expected 1 to 16384 columns, got 0"},
+                                                                   {"width", -5, "got -5"},
+                                                                   {"width", 1000000, "got 1000000"},
+                                                                   {"height", 5000, "expected 1 to 1024 rows"}}) {
+    f = limoe::test::base_backbone_config("frnet.json");
+    f["range"][key] = value;
+    CHECK_THAT(error_of([&] { bb::build_backbone(f); }),
+               Catch::Contains("model.backbone.range." + key) && Catch::Contains(expected));
+  }
 
   nlohmann::json unknown = {{"type", "pointnet"}};
   CHECK_THAT(error_of([&] { bb::build_backbone(unknown); }),

@@ -58,3 +58,38 @@ TEST_CASE("voxel view: cylindrical coordinates, shift and features", "[backbones
   bad.type = "polar";
   CHECK_THROWS_WITH(bad.validate("model.backbone.voxel"), Catch::Contains("model.backbone.voxel.type"));
 }
+
+TEST_CASE("voxel view: a size too small for the data names the config key", "[backbones][views][reliability]") {
+  bb::VoxelViewOptions o;
+  o.type = "cubic";
+  o.json_path = "model.backbone.voxel";
+  // 100 m at 1 mm is 100000 voxels along x: more than the hash's 65535.
+  const at::Tensor pts = torch::tensor({{-50.f, 0.f, 0.f, 1.f}, {50.f, 0.f, 0.f, 1.f}});
+  const at::Tensor batch = torch::zeros({2}, torch::kLong);
+  o.size = {0.001, 0.001, 0.001};
+  using Catch::Contains;
+  CHECK_THROWS_WITH(bb::compute_voxel_view(pts, batch, 1, 4, o),
+                    Contains("model.backbone.voxel.size") && Contains("span x from -50 to 50 m") &&
+                        Contains("use a larger size"));
+  // Extent 65535 voxels fits exactly; one more voxel (either end) does not.
+  o.size = {0.5, 1.0, 1.0};
+  const auto two_points = [](float a, float b) { return torch::tensor({{a, 0.f, 0.f, 1.f}, {b, 0.f, 0.f, 1.f}}); };
+  CHECK(bb::compute_voxel_view(two_points(0.f, 32767.5f), batch, 1, 4, o).coords.size(0) == 2);
+  CHECK_THROWS_WITH(bb::compute_voxel_view(two_points(0.f, 32768.f), batch, 1, 4, o), Contains("voxels 0 to 65536"));
+  CHECK_THROWS_WITH(bb::compute_voxel_view(two_points(-0.5f, 32767.5f), batch, 1, 4, o), Contains("voxels -1 to 65535"));
+  // Cylindrical: the message names rho / phi.
+  bb::VoxelViewOptions cyl;
+  cyl.size = {1e-4, 1.0, 0.1};
+  CHECK_THROWS_WITH(bb::compute_voxel_view(pts, batch, 1, 4, cyl), Contains("voxel.size") && Contains("span rho"));
+}
+
+TEST_CASE("voxel view: in_channels beyond the scan's columns names the backbone key", "[backbones][views][reliability]") {
+  bb::VoxelViewOptions o;
+  o.json_path = "model.nets.voxel.backbone.voxel";
+  const at::Tensor pts = torch::zeros({3, 4});
+  const at::Tensor batch = torch::zeros({3}, torch::kLong);
+  CHECK_THROWS_WITH(bb::compute_voxel_view(pts, batch, 1, 7, o),
+                    Catch::Contains("model.nets.voxel.backbone.in_channels: 7, but the scans have 4 columns") &&
+                        Catch::Contains("expected 1 to 4"));
+  CHECK(bb::compute_voxel_view(pts, batch, 1, 4, o).feats.size(1) == 4);
+}

@@ -1,10 +1,14 @@
 // Data parallel: 2 processes with batch b reach the weights of 1 process with batch 2b, through
 // the launcher (TCPStore) and through a FileStore; a failing rank fails the launch.
+#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 
 #include "stages/engine/checkpoint.h"
 #include "stages/engine/distributed.h"
@@ -27,7 +31,8 @@ int run(const std::vector<std::string>& args) {
 }
 
 // Starts one dist_worker without waiting (fork + exec before any torch thread work in the child).
-pid_t spawn(const std::vector<std::string>& args) {
+// With `stderr_path`, the child's stderr goes to that file.
+pid_t spawn(const std::vector<std::string>& args, const std::string& stderr_path = "") {
   std::vector<std::string> all{LIMOE_DIST_WORKER};
   all.insert(all.end(), args.begin(), args.end());
   std::vector<char*> argv;
@@ -35,6 +40,10 @@ pid_t spawn(const std::vector<std::string>& args) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    if (!stderr_path.empty()) {
+      const int fd = open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (fd >= 0) dup2(fd, 2);
+    }
     execv(argv[0], argv.data());
     _exit(127);
   }
@@ -114,4 +123,38 @@ TEST_CASE("The launcher strips --nproc, adds the rank arguments and reports a fa
   const int port = limoe::stages::find_free_port();
   CHECK(port > 0);
   CHECK(port < 65536);
+}
+
+TEST_CASE("A checkpoint the lead cannot write ends every rank with an error, not a wait",
+          "[stages][distributed][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("ddp_save_fails");
+  // A non-empty folder where rank 0 renames the final checkpoint (step 4): the write fails on
+  // the lead only (the other ranks never write). Rank 1 used to wait in the barrier after the
+  // save until the group timed out; now it learns the lead's outcome from the collective and
+  // says so (a timeout would say something else).
+  const fs::path blocker = dir / "run" / "checkpoints" / "step_00000004.ckpt";
+  fs::create_directories(blocker);
+  std::ofstream(blocker / "keep") << "x";
+  const std::string store = (dir / "store").string();
+  std::vector<std::string> errors;
+  std::vector<pid_t> pids;
+  for (int r = 0; r < 2; ++r) {
+    errors.push_back((dir / ("rank" + std::to_string(r) + ".err")).string());
+    pids.push_back(spawn({"--out", (dir / "run").string(), "--batch", "4", "--steps", "4", "--world-size", "2",
+                          "--rank", std::to_string(r), "--store-file", store},
+                         errors.back()));
+  }
+  std::vector<std::string> text;
+  for (size_t r = 0; r < pids.size(); ++r) {
+    int status = 0;
+    waitpid(pids[r], &status, 0);
+    CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 1));
+    std::ifstream in(errors[r]);
+    text.emplace_back((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }
+  INFO("rank 0: " << text[0] << "\nrank 1: " << text[1]);
+  CHECK_THAT(text[0], Catch::Contains("checkpoint of step 4 not saved: " + blocker.string()));
+  CHECK_THAT(text[1], Catch::Contains("checkpoint of step 4 not saved: " + blocker.string() +
+                                      ": rank 0 could not write this checkpoint (its own message says why); rank 1 stops"));
+  CHECK(fs::exists(blocker / "keep"));
 }

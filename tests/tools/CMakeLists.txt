@@ -219,6 +219,35 @@ limoe_tool_test(config_percent_no_batch fail "fewer than one batch of 2 (train.b
   --set data.val=null --set data.train.percent=1 --set train.num_workers=0)
 set_tests_properties(tool.config_percent_no_batch PROPERTIES DEPENDS tool.eval_train)
 
+# 4b. values that would reach a kernel are refused where they enter (docs/reliability.md section 7)
+limoe_tool_test(input_num_classes fail "model.num_classes: 5 does not match the 15 classes of data.train's label map"
+  probe --config ${PROBE_CFG} -w ${REL}/classes --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val=null --set model.num_classes=5 --set train.num_workers=0)
+limoe_tool_test(input_in_channels fail "model.backbone.in_channels: 7, but the scans have 4 columns"
+  probe --config ${PROBE_CFG} -w ${REL}/channels --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val=null --set model.backbone.in_channels=7 --set train.num_workers=0 --set train.max_steps=1)
+limoe_tool_test(input_voxel_size_tiny fail "model.backbone.voxel.size: the points span"
+  probe --config ${PROBE_CFG} -w ${REL}/voxel --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val=null "--set" "model.backbone.voxel.size=[0.0001,0.0001,0.0001]" --set train.num_workers=0 --set train.max_steps=1)
+limoe_tool_test(input_range_width_huge fail "model.backbone.range.width: expected 1 to 16384 columns, got 1000000"
+  models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/frnet.json --set model.backbone.range.width=1000000)
+limoe_tool_test(input_range_width_zero fail "model.backbone.range.width: expected 1 to 16384 columns, got 0"
+  models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/frnet.json --set model.backbone.range.width=0)
+# scans with FLT_MAX / 1e6 m / NaN coordinates and an empty scan given to infer: tool.error_no_backtrace
+# --work-dir inside a data root; analyze / demo --out into a foreign folder
+limoe_tool_test(out_work_dir_in_data fail "--work-dir ${EVD}/data/run: is the input folder (or inside it) given by data.train.root"
+  probe --config ${PROBE_CFG} -w ${EVD}/data/run --quiet --set init_from=null --set data.train.root=${EVD}/data
+  --set data.val=null --set train.num_workers=0)
+limoe_tool_test(out_analyze_over_input fail "--out ${EVD}/probe/checkpoints/last.ckpt: is the input file given by --checkpoint"
+  analyze --config ${PROBE_CFG} --checkpoint ${EVD}/probe/checkpoints/last.ckpt --out ${EVD}/probe/checkpoints/last.ckpt)
+limoe_tool_test(out_analyze_foreign fail "--out ${EVD}/probe: the folder is not empty"
+  analyze --config ${PROBE_CFG} --checkpoint ${EVD}/probe/checkpoints/last.ckpt --out ${EVD}/probe)
+limoe_tool_test(out_demo_foreign fail "--out ${EVD}/probe: the folder is not empty"
+  demo --quick --out ${EVD}/probe)
+set_tests_properties(tool.input_num_classes tool.input_in_channels tool.input_voxel_size_tiny
+  tool.out_work_dir_in_data tool.out_analyze_over_input tool.out_analyze_foreign tool.out_demo_foreign
+  PROPERTIES DEPENDS tool.eval_train)
+
 # 5. faults of a training run (tests/tools/fault_tests.sh)
 foreach(scenario lock sigterm sigint kill9 enospc export_full)
   add_test(NAME tool.fault_${scenario} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_tests.sh $<TARGET_FILE:limoe_train>

@@ -107,6 +107,44 @@ TEST_CASE("bad input: NaN and infinite point values", "[data][errors]") {
                     Contains(ring.string()) && Contains("ring") && Contains("non-negative integer"));
 }
 
+TEST_CASE("bad input: coordinates beyond any LiDAR's range refuse the file", "[data][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("bad_far");
+  const fs::path bin = dir / "000000.bin";
+  // |x| = 1e6 m at point 1, FLT_MAX at point 2: the first one is named.
+  limoe::test::write_floats(bin, {1, 2, 3, 0.5f, 1e6f, 5, 6, 1e30f, 3.4e38f, 0, 0, 0.5f});
+  CHECK_THROWS_WITH(limoe::data::read_kitti_scan(bin.string()),
+                    Contains(bin.string()) && Contains("point 1 has x = 1e+06") && Contains("<= 10000 m"));
+  const fs::path pcd = dir / "x.pcd.bin";
+  limoe::test::write_floats(pcd, {1, 2, -20000, 10, 0});
+  CHECK_THROWS_WITH(limoe::data::read_nuscenes_pcd_bin(pcd.string()),
+                    Contains(pcd.string()) && Contains("point 0 has z = -20000"));
+  // The limit itself and large non-coordinate fields (intensity 1e30 above) are accepted.
+  const fs::path edge = dir / "000001.bin";
+  limoe::test::write_floats(edge, {1e4f, -1e4f, 0, 1e30f});
+  CHECK(limoe::data::read_kitti_scan(edge.string()).points.size(0) == 1);
+}
+
+TEST_CASE("bad input: a camera image larger than any camera is refused before decoding", "[data][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("bad_huge_image");
+  // A PNG signature and IHDR chunk claiming 20000 x 10 pixels; nothing decodable after it.
+  std::string png("\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR", 16);
+  const unsigned char size[8] = {0, 0, 0x4e, 0x20, 0, 0, 0, 10};
+  png.append(reinterpret_cast<const char*>(size), 8);
+  png.append(64, '\0');
+  const fs::path wide = dir / "wide.png";
+  limoe::test::write_bytes(wide, png.data(), png.size());
+  CHECK_THROWS_WITH(limoe::data::read_image_rgb(wide.string()),
+                    Contains(wide.string()) && Contains("is 20000 x 10 pixels; expected 1 to 8192 per side"));
+  // 8192 x 8 is allowed by the bound: the same bytes then fail in the decoder, naming the file.
+  const unsigned char edge[8] = {0, 0, 0x20, 0, 0, 0, 0, 8};
+  std::string ok = png.substr(0, 16);
+  ok.append(reinterpret_cast<const char*>(edge), 8);
+  ok.append(64, '\0');
+  const fs::path at_bound = dir / "edge.png";
+  limoe::test::write_bytes(at_bound, ok.data(), ok.size());
+  CHECK_THROWS_WITH(limoe::data::read_image_rgb(at_bound.string()), Contains(at_bound.string()) && Contains("cannot decode"));
+}
+
 TEST_CASE("bad input: missing or broken calibration and camera files", "[data][errors]") {
   {
     const auto root = tiny_kitti("bad_calib_missing");
