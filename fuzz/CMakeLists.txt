@@ -1,0 +1,62 @@
+# libFuzzer targets for every reader of outside bytes (docs/reliability.md section 8). A project of
+# its own, so the normal build never needs clang: scripts/fuzz.sh configures it into build-fuzz/
+# with clang++ and builds one target. Each target compiles only the reader sources it fuzzes,
+# instrumented with -fsanitize=fuzzer-no-link,address,undefined; LibTorch is linked uninstrumented.
+cmake_minimum_required(VERSION 3.20)
+project(limoe_fuzz CXX)
+
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "fuzz/: configure with CMAKE_CXX_COMPILER=clang++ (libFuzzer is clang's)")
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(LIMOE_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
+
+find_package(Torch REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+set(LIMOE_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer -g -O1)
+
+# One static library per group of reader sources, instrumented like the targets.
+function(limoe_fuzz_library name)
+  add_library(${name} STATIC ${ARGN})
+  target_include_directories(${name} PUBLIC ${LIMOE_ROOT})
+  target_compile_options(${name} PRIVATE ${LIMOE_FUZZ_FLAGS})
+  target_link_libraries(${name} PUBLIC torch nlohmann_json::nlohmann_json)
+endfunction()
+
+limoe_fuzz_library(fuzz_data
+  ${LIMOE_ROOT}/limoe/data/file_bytes.cc
+  ${LIMOE_ROOT}/limoe/data/point_file.cc
+  ${LIMOE_ROOT}/limoe/data/kitti_calib.cc
+  ${LIMOE_ROOT}/limoe/data/json_records.cc
+  ${LIMOE_ROOT}/limoe/data/nuscenes_tables.cc)
+limoe_fuzz_library(fuzz_config
+  ${LIMOE_ROOT}/limoe/io/atomic_file.cc
+  ${LIMOE_ROOT}/limoe/config/config.cc)
+limoe_fuzz_library(fuzz_pth_reader
+  ${LIMOE_ROOT}/limoe/io/pth/pickle_value.cc
+  ${LIMOE_ROOT}/limoe/io/pth/pickler.cc
+  ${LIMOE_ROOT}/limoe/io/pth/unpickler.cc
+  ${LIMOE_ROOT}/limoe/io/pth/pth_file.cc
+  ${LIMOE_ROOT}/limoe/io/pth/pth_fuzz.cc)
+limoe_fuzz_library(fuzz_checkpoint_reader
+  ${LIMOE_ROOT}/limoe/io/atomic_file.cc
+  ${LIMOE_ROOT}/stages/engine/checkpoint.cc)
+
+function(limoe_fuzz_target name library)
+  add_executable(${name} ${name}.cc fuzz_support.cc)
+  target_compile_options(${name} PRIVATE ${LIMOE_FUZZ_FLAGS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(${name} PRIVATE ${library})
+endfunction()
+
+limoe_fuzz_target(fuzz_kitti_bin fuzz_data)
+limoe_fuzz_target(fuzz_label fuzz_data)
+limoe_fuzz_target(fuzz_kitti_calib fuzz_data)
+limoe_fuzz_target(fuzz_nuscenes_tables fuzz_data)
+limoe_fuzz_target(fuzz_config fuzz_config)
+limoe_fuzz_target(fuzz_checkpoint fuzz_checkpoint_reader)
+limoe_fuzz_target(fuzz_pth fuzz_pth_reader)

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Builds LiMoE-cpp with AddressSanitizer + UndefinedBehaviorSanitizer into build-asan/ and runs
+# the tests with every report fatal (docs/reliability.md section 9).
+#   scripts/sanitize.sh                                  the whole project, then the whole ctest suite
+#   scripts/sanitize.sh --targets "ops_tests limoe_tests" [--filter CATCH_SPEC]
+#                                                        only those targets; each test binary is run
+#                                                        once, all its cases in one process
+# The build takes the same lock as every build on the machine (flock /tmp/limoe_build.lock).
+# LibTorch, OpenCV and OpenBLAS are not instrumented: only our code is checked, and leaks whose
+# allocation stack passes through those libraries are suppressed (scripts/lsan_suppressions.txt).
+set -euo pipefail
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+BUILD=${BUILD_DIR:-$ROOT/build-asan}
+TARGETS="" FILTER=""
+while [ $# -gt 0 ]; do
+  case $1 in
+    --targets) TARGETS=$2; shift 2 ;;
+    --filter) FILTER=$2; shift 2 ;;
+    -h|--help) sed -n 2,11p "$0"; exit 0 ;;
+    *) echo "sanitize.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+
+# vptr is left out: it checks dynamic types against RTTI, and LibTorch's classes reach us from
+# uninstrumented shared libraries. Recovery is off, so the first report ends the process.
+FLAGS="-fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=all -fno-omit-frame-pointer"
+export ASAN_OPTIONS="abort_on_error=1:halt_on_error=1:detect_leaks=1:detect_stack_use_after_return=0:strict_string_checks=1:check_initialization_order=1"
+export LSAN_OPTIONS="suppressions=$ROOT/scripts/lsan_suppressions.txt:print_suppressions=0"
+export UBSAN_OPTIONS="halt_on_error=1:abort_on_error=1:print_stacktrace=1"
+export CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
+export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$(cd "$ROOT/.." && pwd)} CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-8G}
+
+build_args=()
+for t in $TARGETS; do build_args+=(--target "$t"); done
+# Warnings are not errors here: the sanitizers change inlining, and g++ then warns about code the
+# normal build compiles cleanly (the normal build keeps -Werror). The test binaries run at build time too (catch_discover_tests lists their cases), under the
+# options above.
+flock /tmp/limoe_build.lock cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DPython3_EXECUTABLE=/usr/bin/python3 -DCMAKE_CXX_FLAGS="$FLAGS" -DLIMOE_WERROR=OFF \
+  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+  -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
+flock /tmp/limoe_build.lock cmake --build "$BUILD" -j2 "${build_args[@]}"
+
+cd "$BUILD"
+if [ -z "$TARGETS" ]; then
+  # tests/python load liblimoe_ops into an uninstrumented Python (ASan must be the first library
+  # of a process), so they are left out here; the C++ side of every op is in ops_tests.
+  ctest -j2 -E '^python' --output-on-failure
+  exit $?
+fi
+status=0
+for t in $TARGETS; do
+  bin=$(find "$BUILD" -type f -name "$t" -perm -u+x | head -1)
+  case $t in *_tests) ;; *) echo "sanitize.sh: $t built (not a test binary)"; continue ;; esac
+  [ -n "$bin" ] || { echo "sanitize.sh: no binary $t in $BUILD" >&2; status=1; continue; }
+  echo "sanitize.sh: running $bin ${FILTER:-(all cases)}"
+  set +e
+  (cd "$BUILD" && "$bin" ${FILTER:+"$FILTER"})
+  rc=$?
+  set -e
+  # 77: a fixture-only binary found no fixtures (skipped).
+  if [ $rc -ne 0 ] && [ $rc -ne 77 ]; then echo "sanitize.sh: $t FAILED (exit $rc)"; status=1; fi
+done
+exit $status
