@@ -27,22 +27,22 @@ function(limoe_fuzz_library name)
   target_link_libraries(${name} PUBLIC torch nlohmann_json::nlohmann_json)
 endfunction()
 
-limoe_fuzz_library(fuzz_data
+limoe_fuzz_library(readers_data
   ${LIMOE_ROOT}/limoe/data/file_bytes.cc
   ${LIMOE_ROOT}/limoe/data/point_file.cc
   ${LIMOE_ROOT}/limoe/data/kitti_calib.cc
   ${LIMOE_ROOT}/limoe/data/json_records.cc
   ${LIMOE_ROOT}/limoe/data/nuscenes_tables.cc)
-limoe_fuzz_library(fuzz_config
+limoe_fuzz_library(readers_config
   ${LIMOE_ROOT}/limoe/io/atomic_file.cc
   ${LIMOE_ROOT}/limoe/config/config.cc)
-limoe_fuzz_library(fuzz_pth_reader
+limoe_fuzz_library(readers_pth
   ${LIMOE_ROOT}/limoe/io/pth/pickle_value.cc
   ${LIMOE_ROOT}/limoe/io/pth/pickler.cc
   ${LIMOE_ROOT}/limoe/io/pth/unpickler.cc
   ${LIMOE_ROOT}/limoe/io/pth/pth_file.cc
   ${LIMOE_ROOT}/limoe/io/pth/pth_fuzz.cc)
-limoe_fuzz_library(fuzz_checkpoint_reader
+limoe_fuzz_library(readers_checkpoint
   ${LIMOE_ROOT}/limoe/io/atomic_file.cc
   ${LIMOE_ROOT}/stages/engine/checkpoint.cc)
 
@@ -53,10 +53,10 @@ function(limoe_fuzz_target name library)
   target_link_libraries(${name} PRIVATE ${library})
 endfunction()
 
-limoe_fuzz_target(fuzz_kitti_bin fuzz_data)
-limoe_fuzz_target(fuzz_label fuzz_data)
-limoe_fuzz_target(fuzz_kitti_calib fuzz_data)
-limoe_fuzz_target(fuzz_nuscenes_tables fuzz_data)
-limoe_fuzz_target(fuzz_config fuzz_config)
-limoe_fuzz_target(fuzz_checkpoint fuzz_checkpoint_reader)
-limoe_fuzz_target(fuzz_pth fuzz_pth_reader)
+limoe_fuzz_target(fuzz_kitti_bin readers_data)
+limoe_fuzz_target(fuzz_label readers_data)
+limoe_fuzz_target(fuzz_kitti_calib readers_data)
+limoe_fuzz_target(fuzz_nuscenes_tables readers_data)
+limoe_fuzz_target(fuzz_config readers_config)
+limoe_fuzz_target(fuzz_checkpoint readers_checkpoint)
+limoe_fuzz_target(fuzz_pth readers_pth)
