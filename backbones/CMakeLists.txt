@@ -10,6 +10,7 @@ add_library(limoe_backbones STATIC
   spvcnn.cc
   frnet.cc
   registry.cc
+  precision.cc
   image_encoder.cc
   image_encoder_torchscript.cc
 )

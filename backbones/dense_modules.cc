@@ -41,7 +41,7 @@ ConvBn2dImpl::ConvBn2dImpl(int64_t in, int64_t out, int64_t k, int64_t stride, A
 }
 
 at::Tensor ConvBn2dImpl::forward(const at::Tensor& x, ForwardStats* stats) {
-  at::Tensor y = conv(x);
+  at::Tensor y = conv(x.to(conv->weight.scalar_type()));  // computes in its weight's dtype (fp32 / bf16)
   if (stats) {
     const auto& o = conv->options;
     stats->multiply_adds += y.numel() * o.in_channels() * o.kernel_size()->at(0) * o.kernel_size()->at(1);
@@ -73,7 +73,7 @@ PointLayerImpl::PointLayerImpl(int64_t in, int64_t out, bool bias, bool norm, bo
 }
 
 at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) {
-  at::Tensor y = linear(x);
+  at::Tensor y = linear(x.to(linear->weight.scalar_type()));  // computes in its weight's dtype
   if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
   if (inference_mode(*this)) {  // y is the linear layer's fresh output
     if (bn) batch_norm_eval_(y, *bn);

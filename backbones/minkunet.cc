@@ -134,6 +134,7 @@ BackboneOutput MinkUNetImpl::forward(const BackboneInput& input) {
                                       options.in_channels(), options.voxel());
   SparseTensor x = SparseTensor::create(view.feats, view.coords, input.stats);
   SparseTensor y = forward_sparse(x);
+  y.feats = y.feats.to(at::kFloat);  // the output contract is float32 whatever the layers computed in
   BackboneOutput out;
   out.voxel_feats = y.feats;
   out.voxel_coords = view.coords;

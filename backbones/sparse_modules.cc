@@ -34,15 +34,17 @@ SparseTensor SparseConv3dImpl::forward(const SparseTensor& x) {
   TORCH_CHECK(x.feats.size(1) == options.in_channels(), "SparseConv3d: expected ",
               options.in_channels(), " input channels, got ", x.feats.size(1));
   ForwardStats* stats = x.cache->stats();
+  // The layer computes in its weight's dtype (bf16 after backbones/precision.h): a no-op for fp32.
+  const at::Tensor feats = x.feats.to(weight.scalar_type());
   if (options.kernel() == 1 && options.stride() == 1) {
     // A 1x1x1 conv is a plain matmul on the same coordinates: no map needed.
     if (stats) stats->multiply_adds += x.size() * options.in_channels() * options.out_channels();
-    return x.with_feats(torch::mm(x.feats, weight[0]));
+    return x.with_feats(torch::mm(feats, weight[0]));
   }
   KernelMapKey key{x.stride, options.kernel(), options.stride(), options.dilation(),
                    options.transposed()};
   const ops::KernelMap& map = x.cache->kernel_map(key);
-  at::Tensor out = ops::sparse_conv3d_mapped(x.feats, weight, map);
+  at::Tensor out = ops::sparse_conv3d_mapped(feats, weight, map);
   if (stats)
     stats->multiply_adds += map.in_index.numel() * options.in_channels() * options.out_channels();
   SparseTensor y;

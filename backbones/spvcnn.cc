@@ -37,7 +37,8 @@ struct PointTensor {
 // Trilinear interpolation of x's features at the point positions (voxel units of x's level).
 at::Tensor voxel_to_point(const SparseTensor& x, const PointTensor& z) {
   at::Tensor pos = x.stride == 1 ? z.positions : z.positions / static_cast<float>(x.stride);
-  return ops::devoxelize(x.feats, x.coords, pos.contiguous(), z.batch);
+  // devoxelize is float32 / float64: bf16 voxel features (backbones/precision.h) come back to fp32.
+  return ops::devoxelize(x.feats.to(at::kFloat), x.coords, pos.contiguous(), z.batch);
 }
 
 // Row of x's level holding each point: floor(base / stride) looked up in x's coordinates.
@@ -108,7 +109,8 @@ BackboneOutput SPVCNNImpl::forward(const BackboneInput& input) {
   auto fuse = [&](const SparseTensor& v, size_t t) {
     at::Tensor f = voxel_to_point(v, z);
     count_linear(z.feats.size(0), z.feats.size(1), f.size(1));
-    return f + transforms_[t]->forward(z.feats);
+    const at::Tensor& w = transforms_[t]->ptr<torch::nn::LinearImpl>(0)->weight;
+    return f + transforms_[t]->forward(z.feats.to(w.scalar_type()));  // fp32 sum of fp32 + bf16
   };
   auto dropout = [&](const SparseTensor& v) {
     return v.with_feats(torch::dropout(v.feats, options.dropout(), is_training()));
@@ -140,7 +142,7 @@ BackboneOutput SPVCNNImpl::forward(const BackboneInput& input) {
   out.point_to_voxel = view.inverse;
   if (on_points) {
     out.point_feats = out_feats;
-    out.voxel_feats = x.feats;
+    out.voxel_feats = x.feats.to(at::kFloat);
   } else {
     out.voxel_feats = out_feats;
     out.point_feats = out_feats.index_select(0, view.inverse);

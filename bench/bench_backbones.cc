@@ -14,6 +14,7 @@
 
 #include <time.h>
 
+#include "backbones/precision.h"
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
 #include "limoe/io/process_setup.h"
@@ -96,7 +97,7 @@ struct Scan {
 int main(int argc, char** argv) {
   limoe::io::prepare_process(argv);
   int threads = 2, reps = 3;
-  std::string only;
+  std::string only, precision = "fp32";
   fs::path fixtures = LIMOE_FIXTURES_DIR;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -108,10 +109,21 @@ int main(int argc, char** argv) {
     else if (a == "--reps") reps = std::stoi(next());
     else if (a == "--net") only = next();
     else if (a == "--fixtures") fixtures = next();
+    else if (a == "--precision") precision = next();
     else {
-      std::cerr << "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR]\n";
+      std::cerr << "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR] "
+                   "[--precision fp32|bf16|both]\n";
       return a == "--help" ? 0 : 2;
     }
+  }
+  // "both": each net in fp32, then the same net folded and cast to bf16 (backbones/precision.h).
+  if (precision != "fp32" && precision != "bf16" && precision != "both")
+    throw std::invalid_argument("--precision: expected fp32, bf16 or both, got \"" + precision + "\"");
+  std::vector<bb::Precision> precisions;
+  if (precision != "bf16") precisions.push_back(bb::Precision::kFloat32);
+  if (precision != "fp32") {
+    bb::require_bf16("bench_backbones --precision " + precision);
+    precisions.push_back(bb::Precision::kBFloat16);
   }
   limoe::io::configure_threads(threads);
   torch::manual_seed(0);
@@ -130,8 +142,8 @@ int main(int argc, char** argv) {
   std::printf("threads %d, reps %d, dense torch::mm (8192x256 @ 256x256, mm_out): %.1f GFLOP/s wall, "
               "%.1f GFLOP per CPU second\n",
               threads, reps, gflops.wall, gflops.cpu);
-  std::printf("| scan | points | net | params | voxels | GMAC | floor ms | median ms | ratio | CPU floor ms | CPU ms | CPU ratio | kernel maps ms | peak RSS MiB (+ over start) | mm GFLOP/s |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| scan | points | net | precision | params | voxels | GMAC | floor ms | median ms | ratio | CPU floor ms | CPU ms | CPU ratio | kernel maps ms | peak RSS MiB (+ over start) | mm GFLOP/s | fp32 / this |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& scan : scans) {
     for (const auto& name : bb::registered_backbones()) {
       if (!only.empty() && name != only) continue;
@@ -140,44 +152,51 @@ int main(int argc, char** argv) {
       auto net = bb::build_backbone(cfg);
       net->eval();
       torch::NoGradGuard no_grad;
-      bb::BackboneInput in;
-      in.points = scan.points;
-      in.batch_index = torch::zeros({scan.points.size(0)}, torch::kLong);
-      in.batch_size = 1;
-      net->forward(in);  // warm-up (allocator, oneDNN primitives)
-      // The mm rate is measured again beside each net: on a shared machine the rate of the moment
-      // is the honest floor.
-      const Rate rate = mm_gflops();
-      const double rss_before = status_mib("VmRSS");
-      clear_peak();
-      std::vector<double> times, cpu_times;
-      bb::ForwardStats stats;
-      int64_t voxels = 0;
-      for (int r = 0; r < reps; ++r) {
-        bb::ForwardStats s;
-        in.stats = &s;
-        auto t0 = Clock::now();
-        const double c0 = process_cpu_seconds();
-        bb::BackboneOutput out = net->forward(in);
-        times.push_back(seconds_since(t0));
-        cpu_times.push_back(process_cpu_seconds() - c0);
-        stats = s;
-        voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
+      double fp32_median = 0;
+      for (const bb::Precision prec : precisions) {
+        bb::apply_precision(*net, prec, "bench_backbones");
+        bb::BackboneInput in;
+        in.points = scan.points;
+        in.batch_index = torch::zeros({scan.points.size(0)}, torch::kLong);
+        in.batch_size = 1;
+        net->forward(in);  // warm-up (allocator, oneDNN primitives)
+        // The mm rate is measured again beside each net: on a shared machine the rate of the moment
+        // is the honest floor.
+        const Rate rate = mm_gflops();
+        const double rss_before = status_mib("VmRSS");
+        clear_peak();
+        std::vector<double> times, cpu_times;
+        bb::ForwardStats stats;
+        int64_t voxels = 0;
+        for (int r = 0; r < reps; ++r) {
+          bb::ForwardStats s;
+          in.stats = &s;
+          auto t0 = Clock::now();
+          const double c0 = process_cpu_seconds();
+          bb::BackboneOutput out = net->forward(in);
+          times.push_back(seconds_since(t0));
+          cpu_times.push_back(process_cpu_seconds() - c0);
+          stats = s;
+          voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
+        }
+        const double peak = status_mib("VmHWM");  // process peak RSS during the timed runs
+        std::sort(times.begin(), times.end());
+        std::sort(cpu_times.begin(), cpu_times.end());
+        const double median = times[times.size() / 2];
+        if (prec == bb::Precision::kFloat32) fp32_median = median;
+        const double median_cpu = cpu_times[cpu_times.size() / 2];
+        const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.wall * 1e9);
+        const double floor_cpu = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.cpu * 1e9);
+        char speedup[32] = "-";
+        if (fp32_median > 0) std::snprintf(speedup, sizeof(speedup), "%.2f", fp32_median / median);
+        std::printf("| %s | %lld | %s | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f (+%.0f) | %.0f | %s |\n",
+                    scan.name.c_str(), static_cast<long long>(scan.points.size(0)), name.c_str(), bb::precision_name(prec),
+                    static_cast<long long>(bb::count_parameters(*net)), static_cast<long long>(voxels),
+                    stats.multiply_adds / 1e9, floor_s * 1e3, median * 1e3, median / floor_s,
+                    floor_cpu * 1e3, median_cpu * 1e3, median_cpu / floor_cpu,
+                    stats.kernel_map_seconds * 1e3, peak, peak - rss_before, rate.wall, speedup);
+        std::fflush(stdout);
       }
-      const double peak = status_mib("VmHWM");  // process peak RSS during the timed runs
-      std::sort(times.begin(), times.end());
-      std::sort(cpu_times.begin(), cpu_times.end());
-      const double median = times[times.size() / 2];
-      const double median_cpu = cpu_times[cpu_times.size() / 2];
-      const double floor_s = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.wall * 1e9);
-      const double floor_cpu = 2.0 * static_cast<double>(stats.multiply_adds) / (rate.cpu * 1e9);
-      std::printf("| %s | %lld | %s | %lld | %lld | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f | %.2f | %.0f | %.0f (+%.0f) | %.0f |\n",
-                  scan.name.c_str(), static_cast<long long>(scan.points.size(0)), name.c_str(),
-                  static_cast<long long>(bb::count_parameters(*net)), static_cast<long long>(voxels),
-                  stats.multiply_adds / 1e9, floor_s * 1e3, median * 1e3, median / floor_s,
-                  floor_cpu * 1e3, median_cpu * 1e3, median_cpu / floor_cpu,
-                  stats.kernel_map_seconds * 1e3, peak, peak - rss_before, rate.wall);
-      std::fflush(stdout);
     }
   }
   return 0;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "backbones/backbone.h"
+#include "backbones/precision.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/io/process_setup.h"
@@ -65,7 +66,7 @@ limoe::stages::SmsConfig paper_config(const std::vector<std::string>& use) {
 int run(int argc, char** argv) {
   int threads = 2, reps = 5;
   int64_t classes = 16;
-  std::string use_list = "range,voxel,point";
+  std::string use_list = "range,voxel,point", precision = "fp32";
   fs::path fixtures = LIMOE_FIXTURES_DIR;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -78,8 +79,10 @@ int run(int argc, char** argv) {
     else if (a == "--classes") classes = std::stoll(next());
     else if (a == "--nets") use_list = next();
     else if (a == "--fixtures") fixtures = next();
+    else if (a == "--precision") precision = next();
     else {
-      std::cerr << "usage: bench_sms [--threads 2] [--reps 5] [--classes 16] [--nets range,voxel,point] [--fixtures DIR]\n";
+      std::cerr << "usage: bench_sms [--threads 2] [--reps 5] [--classes 16] [--nets range,voxel,point] [--fixtures DIR] "
+                   "[--precision fp32|bf16|both]\n";
       return a == "--help" ? 0 : 2;
     }
   }
@@ -88,6 +91,15 @@ int run(int argc, char** argv) {
     const size_t e = std::min(use_list.find(',', s), use_list.size());
     if (e > s) use.push_back(use_list.substr(s, e - s));
     s = e + 1;
+  }
+  // "both": the fp32 model, then the same model with every net folded and cast to bf16.
+  if (precision != "fp32" && precision != "bf16" && precision != "both")
+    throw std::invalid_argument("--precision: expected fp32, bf16 or both, got \"" + precision + "\"");
+  std::vector<limoe::backbones::Precision> precisions;
+  if (precision != "bf16") precisions.push_back(limoe::backbones::Precision::kFloat32);
+  if (precision != "fp32") {
+    limoe::backbones::require_bf16("bench_sms --precision " + precision);
+    precisions.push_back(limoe::backbones::Precision::kBFloat16);
   }
   limoe::io::configure_threads(threads);
   torch::manual_seed(0);
@@ -135,29 +147,47 @@ int run(int argc, char** argv) {
     if (per_net) per_net->back() += seconds_since(t0);
     return pred;
   };
-  run(nullptr);  // warm-up
-  clear_peak();
-  std::vector<double> times, per_net(model.nets.size() + 1, 0.0);
-  for (int r = 0; r < reps; ++r) {
-    const auto t0 = Clock::now();
-    const torch::Tensor pred = run(&per_net);
-    times.push_back(seconds_since(t0));
-    if (pred.size(0) != scan.num_points()) throw std::runtime_error("bench_sms: prediction size mismatch");
+  std::printf("| what | precision | value |\n|---|---|---|\n");
+  double fp32_median = 0;
+  torch::Tensor fp32_pred;
+  for (const limoe::backbones::Precision prec : precisions) {
+    for (auto& net : model.nets) limoe::backbones::apply_precision(*net, prec, "bench_sms");
+    const char* pn = limoe::backbones::precision_name(prec);
+    run(nullptr);  // warm-up
+    clear_peak();
+    std::vector<double> times, per_net(model.nets.size() + 1, 0.0);
+    torch::Tensor pred;
+    for (int r = 0; r < reps; ++r) {
+      const auto t0 = Clock::now();
+      pred = run(&per_net);
+      times.push_back(seconds_since(t0));
+      if (pred.size(0) != scan.num_points()) throw std::runtime_error("bench_sms: prediction size mismatch");
+    }
+    std::sort(times.begin(), times.end());
+    const double median = times[times.size() / 2];
+    double mean = 0;
+    for (double t : times) mean += t / static_cast<double>(times.size());
+    std::printf("| scans/s (median run) | %s | %.3f |\n", pn, 1.0 / median);
+    std::printf("| ms per scan: median / mean / min / max | %s | %.0f / %.0f / %.0f / %.0f |\n", pn, median * 1e3,
+                mean * 1e3, times.front() * 1e3, times.back() * 1e3);
+    for (size_t i = 0; i < model.nets.size(); ++i)
+      std::printf("| ms in %s (mean) | %s | %.0f |\n", cfg.nets[i].name.c_str(), pn, per_net[i] / reps * 1e3);
+    std::printf("| ms in MoE + argmax (mean) | %s | %.2f |\n", pn, per_net.back() / reps * 1e3);
+    std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %s | %.0f |\n", pn, status_mib("VmHWM"));
+    if (prec == limoe::backbones::Precision::kFloat32) {
+      fp32_median = median;
+      fp32_pred = pred;
+    } else if (fp32_median > 0) {
+      // Random weights: the agreement of untrained nets, a stress test rather than the accuracy
+      // figure (tests/backbones/test_precision.cc and docs/benchmarks.md "BF16" have those).
+      const double agree = pred.eq(fp32_pred).to(torch::kDouble).mean().item<double>();
+      std::printf("| speed-up bf16 over fp32 (median) | | %.2f |\n", fp32_median / median);
+      std::printf("| argmax agreement bf16 vs fp32 (untrained weights) | | %.2f %% |\n", 100.0 * agree);
+    }
+    std::fflush(stdout);
   }
-  std::sort(times.begin(), times.end());
-  const double median = times[times.size() / 2];
-  double mean = 0;
-  for (double t : times) mean += t / static_cast<double>(times.size());
-  std::printf("| what | value |\n|---|---|\n");
-  std::printf("| scans/s (median run) | %.3f |\n", 1.0 / median);
-  std::printf("| ms per scan: median / mean / min / max | %.0f / %.0f / %.0f / %.0f |\n", median * 1e3, mean * 1e3,
-              times.front() * 1e3, times.back() * 1e3);
-  for (size_t i = 0; i < model.nets.size(); ++i)
-    std::printf("| ms in %s (mean) | %.0f |\n", cfg.nets[i].name.c_str(), per_net[i] / reps * 1e3);
-  std::printf("| ms in MoE + argmax (mean) | %.2f |\n", per_net.back() / reps * 1e3);
-  std::printf("| RSS before the model / with the model (MiB) | %.0f / %.0f |\n", rss_start, rss_model);
-  std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %.0f |\n", status_mib("VmHWM"));
-  std::printf("| paper (GPU): parameters / FPS | 85.8 M / 8.3 |\n");
+  std::printf("| RSS before the model / with the model (MiB) | fp32 | %.0f / %.0f |\n", rss_start, rss_model);
+  std::printf("| paper (GPU): parameters / FPS | | 85.8 M / 8.3 |\n");
   return 0;
 }
 

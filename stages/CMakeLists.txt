@@ -59,6 +59,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   common/eval_record.cc
   eval/evaluate.cc
   eval/predict.cc
+  eval/precision.cc
 )
 
 # --- export ---

@@ -11,6 +11,7 @@
 #include "limoe/io/progress.h"
 #include "limoe/metrics/robustness.h"
 #include "stages/eval/evaluate.h"
+#include "stages/eval/precision.h"
 #include "stages/eval/predict.h"
 #include "stages/eval/segmentor.h"
 #include "tools/commands.h"
@@ -26,6 +27,7 @@ struct EvalArgs {
   std::string robustness, baseline;
   int64_t max_scans = 0;
   bool confusion = false, quiet = false, force = false;
+  std::string precision = "fp32";
 };
 
 // Every path eval reads, for the --out check.
@@ -53,13 +55,13 @@ void describe(const stages::LoadedSegmentor& s) {
   std::string nets;
   for (const auto& n : s.net_names) nets += (nets.empty() ? "" : ", ") + n;
   std::cout << "checkpoint " << s.path << ": " << s.stage << " (" << nets << "), " << s.num_classes << " classes, step "
-            << s.step << "\n";
+            << s.step << (s.precision == "fp32" ? "" : ", precision " + s.precision) << "\n";
 }
 
 void run_eval(const EvalArgs& a) {
   if (a.checkpoint.empty()) throw std::invalid_argument("eval: --checkpoint is required");
   if (!a.out.empty()) check_output_file("--out", a.out, eval_inputs(a), a.force);
-  const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
+  const stages::LoadedSegmentor model = stages::with_precision(stages::load_segmentor(a.checkpoint), a.precision, "eval");
   describe(model);
   nlohmann::json j;
   if (!a.robustness.empty()) {
@@ -122,6 +124,7 @@ struct InferArgs {
   std::string checkpoint;
   stages::InferOptions options;
   bool force = false;
+  std::string precision = "fp32";
 };
 
 // infer writes <out>/<scan>.label (and .ply, _pred.png, _error.png, predictions.json): the output
@@ -152,7 +155,7 @@ void run_infer(InferArgs a) {
                                   std::to_string(a.options.bev_options.resolution) + ": the BEV picture would be " +
                                   std::to_string(static_cast<long long>(side)) + " pixels wide; expected 1 to 16384");
   }
-  const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
+  const stages::LoadedSegmentor model = stages::with_precision(stages::load_segmentor(a.checkpoint), a.precision, "infer");
   describe(model);
   std::unique_ptr<io::Progress> bar;
   const stages::InferSummary s = stages::run_inference(model, a.options, [&](const stages::EvalProgress& p) {
@@ -198,6 +201,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   e->add_option("--baseline", a->baseline, "Robustness baseline (name or JSON path; default: MinkUNet-18 of the "
                                            "manifest's benchmark)");
   e->add_flag("--quiet,-q", a->quiet, "No progress bar");
+  e->add_option("--precision", a->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   e->callback([a, &global] { global.action = [a] { run_eval(*a); }; });
 
   auto b = std::make_shared<InferArgs>();
@@ -219,6 +223,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   i->add_option("--label-dir", b->options.label_dir, "Dataset roots: label folder name")->capture_default_str();
   i->add_option("--sequences", b->options.sequences, "Dataset roots: sequences (default all)");
   i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  i->add_option("--precision", b->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   i->callback([b, &global] { global.action = [b] { run_infer(*b); }; });
 }
 

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <memory>
 
+#include "stages/eval/precision.h"
 #include "stages/export/export_model.h"
 #include "tools/commands.h"
 #include "tools/output_checks.h"
@@ -16,6 +17,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
     std::string checkpoint;
     std::string out;
     bool force = false;
+    std::string precision = "fp32";
   };
   auto args = std::make_shared<Args>();
   CLI::App* e = app.add_subcommand(
@@ -27,18 +29,19 @@ void register_export_command(CLI::App& app, GlobalOptions& global) {
   e->add_option("--out", args->out, "Output TorchScript file (written atomically; never an input or a checkpoint)")
       ->required();
   e->add_flag("--force", args->force, "Replace an existing --out file (never a checkpoint)");
+  e->add_option("--precision", args->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   e->callback([args, &global] {
     global.action = [args] {
       if (!std::filesystem::exists(args->checkpoint))
         throw std::runtime_error(args->checkpoint + ": no such checkpoint file or folder");
       check_output_file("--out", args->out, {{"--checkpoint", checkpoint_file_of(args->checkpoint)}}, args->force);
       const auto t0 = std::chrono::steady_clock::now();
-      const nlohmann::json meta = stages::export_model(args->checkpoint, args->out);
+      const nlohmann::json meta = stages::export_model(args->checkpoint, args->out, args->precision);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::string nets;
       for (const auto& n : meta["nets"]) nets += (nets.empty() ? "" : " + ") + n["type"].get<std::string>();
       std::cout << "exported " << meta["stage"].get<std::string>() << " model (" << nets << ", "
-                << meta["num_classes"].get<int64_t>() << " classes) from " << meta["source"].get<std::string>()
+                << meta["num_classes"].get<int64_t>() << " classes, " << meta["precision"].get<std::string>() << ") from " << meta["source"].get<std::string>()
                 << " to " << args->out << " in " << s << " s\n";
     };
   });

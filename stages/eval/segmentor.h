@@ -33,6 +33,7 @@ struct LoadedSegmentor {
   std::shared_ptr<const data::LabelMap> label_map;
   std::vector<std::string> net_names;        // sms: the nets in gate order; else {backbone type}
   int64_t step = 0;                          // optimizer steps of the checkpoint
+  std::string precision = "fp32";            // "bf16" after with_precision (stages/eval/precision.h)
   // [P, C] float32 logits of a batch of scans (eval mode, no grad, MoE noise off).
   std::function<at::Tensor(const backbones::BackboneInput&)> logits;
   // sms only (empty otherwise): each net's own point logits in net_names order, then the fused

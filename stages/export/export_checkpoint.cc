@@ -3,6 +3,7 @@
 
 #include <stdexcept>
 
+#include "stages/eval/precision.h"
 #include "stages/eval/segmentor.h"
 #include "stages/export/export_model.h"
 #include "stages/probe/segmentation_task.h"
@@ -10,9 +11,10 @@
 
 namespace limoe::stages {
 
-nlohmann::json export_model(const std::string& checkpoint, const std::string& out_path) {
-  LoadedSegmentor seg = load_segmentor(checkpoint);
+nlohmann::json export_model(const std::string& checkpoint, const std::string& out_path, const std::string& precision) {
+  LoadedSegmentor seg = with_precision(load_segmentor(checkpoint), precision, "export");
   ExportInfo info;
+  info.precision = seg.precision;
   info.stage = seg.stage;
   info.source = seg.path.empty() ? checkpoint : seg.path;
   info.config = seg.config;

@@ -83,6 +83,7 @@ torch::jit::Module finish(torch::jit::Module m, ScriptWriter& w, const std::stri
   meta["input"] = "points: Tensor[N, 4] float32 (x, y, z, intensity), one scan, N >= 1";
   meta["output"] = "Tensor[N, num_classes] float32 logits in the input's point order";
   meta["config"] = info.config;
+  meta["precision"] = info.precision;
 
   auto resolver = make_ops_resolver();
   const std::string source = "def forward(self, points: Tensor) -> Tensor:\n" + w.body(1) + "    return " + out_var + "\n";
@@ -114,6 +115,7 @@ torch::jit::Module script_segmentation_model(SegmentationModelImpl& model, const
   if (!model.backbone || !model.head) throw std::runtime_error("export: the segmentation model has no backbone or head");
   torch::jit::Module m = new_module("SegmentationModel");
   ScriptWriter w(m);
+  w.set_mixed_precision(info.precision == "bf16");
   emit_input_checks(w);
   ScriptedNet net = emit_backbone(w, *model.backbone, "backbone", false);
   const std::string logits = emit_linear(w, *model.head, net.point_feats, "head");
@@ -131,6 +133,7 @@ torch::jit::Module script_sms_model(SmsModelImpl& model, const ExportInfo& info)
     throw std::runtime_error("export: the SMS model's nets do not match its children");
   torch::jit::Module m = new_module("SmsModel");
   ScriptWriter w(m);
+  w.set_mixed_precision(info.precision == "bf16");
   emit_input_checks(w);
   std::vector<std::string> experts;
   nlohmann::json nets = nlohmann::json::array();
@@ -149,6 +152,7 @@ torch::jit::Module script_backbone_logits(backbones::Backbone& net, const Export
   if (net.num_classes() <= 0) throw std::runtime_error("export: the " + net.type_name() + " has no head (num_classes = 0)");
   torch::jit::Module m = new_module("Backbone");
   ScriptWriter w(m);
+  w.set_mixed_precision(info.precision == "bf16");
   emit_input_checks(w);
   ScriptedNet s = emit_backbone(w, net, "backbone", true);
   return finish(m, w, s.logits, net.num_classes(), info, "backbone", nlohmann::json::array({net_entry("backbone", net)}));

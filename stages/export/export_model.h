@@ -25,6 +25,9 @@ struct ExportInfo {
   std::string source;                    // checkpoint path ("" when built in code)
   nlohmann::json config = nlohmann::json::object();  // the resolved config of the source
   std::vector<std::string> class_names;  // empty: "class_<i>"
+  // "fp32" | "bf16": the nets were converted by backbones::apply_precision before scripting
+  // (their weights are stored bf16 and the script casts between layers).
+  std::string precision = "fp32";
 };
 
 // Names of the metadata inside the file: an extra file (JSON) and module attributes.
@@ -47,6 +50,9 @@ void save_exported(const torch::jit::Module& module, const std::string& out_path
 
 // Loads a checkpoint of probe / finetune / sms (stages/eval/segmentor.h) and writes the export.
 // Throws naming the file when the checkpoint is missing or corrupt. Returns the metadata written.
-nlohmann::json export_model(const std::string& checkpoint, const std::string& out_path);
+// `precision` "bf16" stores and runs the nets in bf16 (stages/eval/precision.h; refused with the
+// reason on a CPU without AVX512_BF16).
+nlohmann::json export_model(const std::string& checkpoint, const std::string& out_path,
+                            const std::string& precision = "fp32");
 
 }  // namespace limoe::stages

@@ -45,6 +45,15 @@ std::vector<std::pair<std::string, std::shared_ptr<torch::nn::Module>>> children
   return out;
 }
 
+// `x` in the dtype of the layer that reads it, in a model with bf16 layers: bf16 (ScalarType 15)
+// for a bf16 weight, float32 for the fp32 ones (heads, FRNet's point layers) and the
+// float32-only ops. An fp32 model's code is left as it was.
+std::string in_dtype_of(const ScriptWriter& w, const at::Tensor& weight, const std::string& x) {
+  if (!w.mixed_precision()) return x;
+  return x + (weight.scalar_type() == at::kBFloat16 ? ".to(15)" : ".float()");
+}
+std::string as_float(const ScriptWriter& w, const std::string& x) { return w.mixed_precision() ? x + ".float()" : x; }
+
 // torch::nn::BatchNorm{1,2}d in eval mode (running statistics).
 template <typename BN>
 std::string emit_bn(ScriptWriter& w, BN& bn, const std::string& x, const std::string& prefix) {
@@ -81,13 +90,13 @@ class SparseScope {
     const auto& o = c.options;
     if (o.kernel() == 1 && o.stride() == 1) {
       const std::string wt = w_.weight(c.weight[0], prefix + ".weight");
-      return {w_.assign("x", "torch.mm(" + x.feats + ", " + wt + ")"), x.stride};
+      return {w_.assign("x", "torch.mm(" + in_dtype_of(w_, c.weight, x.feats) + ", " + wt + ")"), x.stride};
     }
     bb::KernelMapKey key{x.stride, o.kernel(), o.stride(), o.dilation(), o.transposed()};
     const MapVars& m = kernel_map(key);
     const std::string wt = w_.weight(c.weight, prefix + ".weight");
     SparseVar y;
-    y.feats = w_.assign("x", "ops.limoe.sparse_conv3d_mapped(" + x.feats + ", " + wt + ", " + m.in +
+    y.feats = w_.assign("x", "ops.limoe.sparse_conv3d_mapped(" + in_dtype_of(w_, c.weight, x.feats) + ", " + wt + ", " + m.in +
                                  ", " + m.out + ", " + m.counts + ", " + m.num_out + ")");
     if (o.stride() == 1) y.stride = x.stride;
     else if (!o.transposed()) y.stride = x.stride * o.stride();
@@ -306,7 +315,7 @@ ScriptedNet emit_minkunet(ScriptWriter& w, bb::MinkUNetImpl& net, const std::str
     x = emit_decoder_level(w, sc, *parts.decoder[l], x, laterals[levels - 1 - l],
                            prefix + ".decoder." + str(static_cast<int64_t>(l)));
   ScriptedNet out;
-  out.point_feats = w.assign("point_feats", x.feats + ".index_select(0, " + view.inverse + ")");
+  out.point_feats = w.assign("point_feats", as_float(w, x.feats) + ".index_select(0, " + view.inverse + ")");
   if (want_logits) {
     if (!net.head) throw std::runtime_error("export: " + prefix + ": the net has no head (num_classes = 0)");
     const std::string vl = emit_linear(w, *net.head, x.feats, prefix + ".head");
@@ -361,7 +370,7 @@ ScriptedNet emit_spvcnn(ScriptWriter& w, bb::SPVCNNImpl& net, const std::string&
   auto voxel_to_point = [&](const SparseVar& x) {
     std::string pos = z.positions;
     if (x.stride != 1) pos = w.assign("pt_pos_s", z.positions + " / " + script_float(static_cast<double>(x.stride)));
-    return w.assign("pt_feats", "ops.limoe.devoxelize(" + x.feats + ", " + sc.coords(x.stride) + ", " +
+    return w.assign("pt_feats", "ops.limoe.devoxelize(" + as_float(w, x.feats) + ", " + sc.coords(x.stride) + ", " +
                                     pos + ".contiguous(), " + z.batch + ")");
   };
   auto point_rows = [&](const SparseVar& x) -> std::string {
@@ -444,7 +453,7 @@ std::string emit_conv_bn2d(ScriptWriter& w, bb::ConvBn2dImpl& m, const std::stri
   if (!pad) unsupported("a conv with string padding", prefix + ".conv");
   const std::string wt = w.weight(m.conv->weight, prefix + ".conv.weight");
   const std::string bs = w.weight(m.conv->bias, prefix + ".conv.bias");
-  const std::string y = w.assign("img", "torch.conv2d(" + x + ", " + wt + ", " + bs + ", " + ints2(o.stride()) +
+  const std::string y = w.assign("img", "torch.conv2d(" + in_dtype_of(w, m.conv->weight, x) + ", " + wt + ", " + bs + ", " + ints2(o.stride()) +
                                             ", " + ints2(*pad) + ", " + ints2(o.dilation()) + ", 1)");
   const std::string n = emit_bn(w, *m.bn, y, prefix + ".bn");
   if (m.act == bb::Act::kNone) return n;
@@ -646,7 +655,7 @@ std::string emit_linear(ScriptWriter& w, torch::nn::LinearImpl& linear, const st
                         const std::string& prefix) {
   const std::string wt = w.weight(linear.weight, prefix + ".weight");
   const std::string bs = w.weight(linear.bias, prefix + ".bias");
-  return w.assign("h", "torch.linear(" + x + ", " + wt + ", " + bs + ")");
+  return w.assign("h", "torch.linear(" + in_dtype_of(w, linear.weight, x) + ", " + wt + ", " + bs + ")");
 }
 
 ScriptedNet emit_backbone(ScriptWriter& w, backbones::Backbone& net, const std::string& prefix,

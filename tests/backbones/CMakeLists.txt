@@ -8,6 +8,7 @@ limoe_add_test_binary(backbones_tests
   test_views.cc
   test_overfit.cc
   test_inference_path.cc
+  test_precision.cc
 )
 target_link_libraries(backbones_tests PRIVATE limoe_backbones limoe_core)
 limoe_use_torch_pch(backbones_tests)

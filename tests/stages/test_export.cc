@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <limits>
 
+#include "backbones/precision.h"
 #include "backbones/registry.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
@@ -211,6 +212,52 @@ TEST_CASE("export: SMS with two nets and the concat / average strategies", "[exp
   for (const std::string s : {"concat", "average", "add"}) {
     INFO("strategy " << s);
     check_sms(sms_config({{"voxel", "minkunet34-tiny.json"}, {"range", "frnet-tiny.json"}}, s), 4, 7);
+  }
+}
+
+TEST_CASE("export: bf16 SMS ensemble stores bf16 weights and follows the native bf16 model", "[export][sms][bf16]") {
+  if (!bb::bf16_unavailable_reason().empty()) {
+    WARN("skipped: " << bb::bf16_unavailable_reason());
+    return;
+  }
+  torch::manual_seed(8);
+  st::SmsModel model(sms_config({{"range", "frnet-tiny.json"}, {"voxel", "minkunet34-tiny.json"},
+                                 {"point", "spvcnn34-tiny.json"}},
+                                "moe"),
+                     5, false);
+  perturb(*model, 8);
+  model->eval();
+  auto native = [&](const bb::BackboneInput& in) {
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> logits;
+    for (auto& net : model->nets) logits.push_back(net->forward(in).logits);
+    return model->moe->forward(logits).fused;
+  };
+  const std::vector<at::Tensor> scans{make_scan(5000, 13), nuscenes_scan()};
+  std::vector<at::Tensor> fp32;
+  for (const auto& pts : scans) fp32.push_back(native(input_of(pts)));
+  for (auto& net : model->nets) bb::apply_precision(*net, bb::Precision::kBFloat16, "test");
+  st::ExportInfo info;
+  info.precision = "bf16";
+  torch::jit::Module m = st::script_sms_model(*model, info);
+  CHECK(st::export_metadata(m)["precision"] == "bf16");
+  int64_t bf16_tensors = 0;
+  for (const auto& p : m.parameters()) bf16_tensors += p.scalar_type() == at::kBFloat16;
+  CHECK(bf16_tensors > 20);
+  for (size_t i = 0; i < scans.size(); ++i) {
+    const at::Tensor ref = native(input_of(scans[i]));
+    const at::Tensor got = run(m, scans[i]);
+    REQUIRE(got.sizes() == ref.sizes());
+    REQUIRE(got.scalar_type() == at::kFloat);
+    // Same kernels and casts; only the BatchNorm arithmetic differs (in place vs
+    // torch.batch_norm), which can move a bf16 rounding.
+    const double agree = got.argmax(1).eq(ref.argmax(1)).to(at::kDouble).mean().item<double>();
+    const double scale = ref.abs().max().item<double>();
+    INFO(scans[i].size(0) << " points: agreement " << agree << ", max diff " << (got - ref).abs().max().item<double>()
+                          << " of " << scale);
+    CHECK(agree >= 0.99);
+    CHECK((got - ref).abs().max().item<double>() <= 0.05 * scale);
+    CHECK(!at::equal(ref, fp32[i]));  // the native model really runs bf16 now
   }
 }
 

@@ -88,6 +88,22 @@ limoe_tool_test(eval_read_nuscenes_c ok "\"scans\": 2" inspect ${EVD}/nus_c/beam
 set_tests_properties(tool.eval_probe tool.eval_default_data tool.eval_wrong_classes tool.eval_bad_split tool.eval_corrupt tool.infer_folder
   tool.infer_missing PROPERTIES DEPENDS tool.eval_train)
 set_tests_properties(tool.eval_json PROPERTIES DEPENDS tool.eval_probe)
+
+# --precision bf16 (stages/eval/precision.h): runs on this AVX512_BF16 machine; refused with one
+# message naming the reason when LIMOE_ISA forces a tile ISA without the bf16 kernels (the same
+# message family as on a CPU without AVX512_BF16); an unknown precision is a usage error.
+limoe_tool_test(eval_bf16 ok "precision bf16" eval --checkpoint ${EVD}/probe --data ${EVD}/data --precision bf16 -q)
+limoe_tool_test(eval_bf16_refused fail "eval: bf16 inference needs" eval --checkpoint ${EVD}/probe --data ${EVD}/data
+  --precision bf16 -q)
+limoe_tool_test(infer_bf16_refused fail "infer: bf16 inference needs" infer --checkpoint ${EVD}/probe
+  --input ${EVD}/data/sequences/00/velodyne --out ${SCRATCH}/infer_bf16_refused --precision bf16)
+limoe_tool_test(export_bf16_refused fail "export: bf16 inference needs" export --checkpoint ${EVD}/probe
+  --out ${SCRATCH}/bf16_refused.pt --precision bf16)
+limoe_tool_test(eval_precision_unknown fail "--precision" eval --checkpoint ${EVD}/probe --precision fp16 -q)
+set_tests_properties(tool.eval_bf16 tool.eval_bf16_refused tool.infer_bf16_refused tool.export_bf16_refused
+  PROPERTIES DEPENDS tool.eval_train)
+set_tests_properties(tool.eval_bf16_refused tool.infer_bf16_refused tool.export_bf16_refused
+  PROPERTIES ENVIRONMENT LIMOE_ISA=avx2)
 set_tests_properties(tool.eval_robustness PROPERTIES DEPENDS tool.eval_corrupt)
 set_tests_properties(tool.eval_corrupt_nuscenes PROPERTIES DEPENDS tool.eval_generate_nuscenes)
 set_tests_properties(tool.eval_read_nuscenes_c PROPERTIES DEPENDS tool.eval_corrupt_nuscenes)
