@@ -63,6 +63,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   eval/predict.cc
   eval/tta.cc
   eval/submission.cc
+  eval/precision.cc
 )
 
 # --- export ---

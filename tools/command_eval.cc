@@ -11,6 +11,7 @@
 #include "limoe/io/progress.h"
 #include "limoe/metrics/robustness.h"
 #include "stages/eval/evaluate.h"
+#include "stages/eval/precision.h"
 #include "stages/eval/predict.h"
 #include "stages/eval/segmentor.h"
 #include "tools/commands.h"
@@ -27,6 +28,7 @@ struct EvalArgs {
   std::string robustness, baseline;
   int64_t max_scans = 0, tta = 1;
   bool confusion = false, quiet = false, force = false;
+  std::string precision = "fp32";
 };
 
 // Every path eval reads, for the --out check.
@@ -55,13 +57,13 @@ void describe(const stages::LoadedSegmentor& s) {
   std::string nets;
   for (const auto& n : s.net_names) nets += (nets.empty() ? "" : ", ") + n;
   std::cout << "checkpoint " << s.path << ": " << s.stage << " (" << nets << "), " << s.num_classes << " classes, step "
-            << s.step << "\n";
+            << s.step << (s.precision == "fp32" ? "" : ", precision " + s.precision) << "\n";
 }
 
 void run_eval(const EvalArgs& a) {
   if (a.checkpoint.empty()) throw std::invalid_argument("eval: --checkpoint is required");
   if (!a.out.empty()) check_output_file("--out", a.out, eval_inputs(a), a.force);
-  const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
+  const stages::LoadedSegmentor model = stages::with_precision(stages::load_segmentor(a.checkpoint), a.precision, "eval");
   describe(model);
   nlohmann::json j;
   if (!a.robustness.empty()) {
@@ -124,6 +126,7 @@ struct InferArgs {
   std::string checkpoint;
   stages::InferOptions options;
   bool force = false;
+  std::string precision = "fp32";
 };
 
 // infer writes <out>/<scan>.label (and .ply, _pred.png, _error.png, predictions.json): the output
@@ -154,7 +157,7 @@ void run_infer(InferArgs a) {
                                   std::to_string(a.options.bev_options.resolution) + ": the BEV picture would be " +
                                   std::to_string(static_cast<long long>(side)) + " pixels wide; expected 1 to 16384");
   }
-  const stages::LoadedSegmentor model = stages::load_segmentor(a.checkpoint);
+  const stages::LoadedSegmentor model = stages::with_precision(stages::load_segmentor(a.checkpoint), a.precision, "infer");
   describe(model);
   std::unique_ptr<io::Progress> bar;
   const stages::InferSummary s = stages::run_inference(model, a.options, [&](const stages::EvalProgress& p) {
@@ -204,6 +207,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
                                            "manifest's benchmark)");
   e->add_flag("--quiet,-q", a->quiet, "No progress bar");
   add_tta_option(e, a->tta);
+  e->add_option("--precision", a->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   e->callback([a, &global] { global.action = [a] { run_eval(*a); }; });
 
   auto b = std::make_shared<InferArgs>();
@@ -227,6 +231,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
   add_tta_option(i, b->options.tta);
   add_submission_options(i, b->options.submission, b->options.version);
+  i->add_option("--precision", b->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   i->callback([b, &global] { global.action = [b] { run_infer(*b); }; });
 }
 
