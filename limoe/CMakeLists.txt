@@ -8,6 +8,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/scan.cc
   data/splits.cc
   io/atomic_file.cc
+  io/console_log.cc
   io/dir_lock.cc
   io/interrupt.cc
   io/output_guard.cc
@@ -25,6 +26,7 @@ list(APPEND LIMOE_CORE_SOURCES
 list(APPEND LIMOE_CORE_SOURCES
   data/camera_files.cc
   data/file_bytes.cc
+  data/fraction_splits.cc
   data/image_io.cc
   data/json_records.cc
   data/kitti_calib.cc
@@ -32,8 +34,14 @@ list(APPEND LIMOE_CORE_SOURCES
   data/kitti_flat_reader.cc
   data/label_map.cc
   data/nuscenes_reader.cc
+  data/nuscenes_splits.cc
   data/nuscenes_tables.cc
+  data/npy_reader.cc
+  data/pcd_reader.cc
+  data/ply_reader.cc
+  data/point_columns.cc
   data/point_file.cc
+  data/scan_file.cc
   data/rigid_transform.cc
   data/ring_recovery.cc
 )
@@ -84,6 +92,7 @@ list(APPEND LIMOE_CORE_SOURCES
   io/prediction_files.cc
   viz/palette.cc
   viz/bev.cc
+  viz/line_plot.cc
 )
 
 # --- pth interop: torch.save checkpoints read and written without Python (io/pth/README.md) ---

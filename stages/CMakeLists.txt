@@ -13,6 +13,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   common/augment.cc
   engine/data_loader.cc
   engine/metrics_log.cc
+  engine/run_plots.cc
   engine/distributed.cc
   engine/launcher.cc
   engine/trainer.cc

@@ -12,6 +12,8 @@ add_executable(limoe_train
   command_stages.cc
   command_analyze.cc
   command_convert.cc
+  command_splits.cc
+  command_plot.cc
 )
 # --no-as-needed: keep liblimoe_ops in DT_NEEDED even where no symbol of it is called directly,
 # so its TORCH_LIBRARY registration runs (see docs/toolchain.md pitfall 4).

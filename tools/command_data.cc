@@ -11,6 +11,7 @@
 #include "limoe/data/dataset.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
+#include "limoe/data/scan_file.h"
 #include "limoe/data/synthetic/world.h"
 #include "limoe/geometry/camera_projection.h"
 #include "limoe/io/atomic_file.h"
@@ -86,10 +87,6 @@ void print_pretty(const Summary& s) {
   for (const auto& [name, n] : s.camera_points)
     std::cout << "camera " << std::left << std::setw(16) << name << std::right << s.camera_sizes.at(name)
               << "  points inside (depth > 1 m): " << n << "\n";
-}
-
-bool ends_with(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 constexpr const char* kGenerator = "limoe_train generate";
@@ -188,8 +185,10 @@ void run_inspect(const InspectArgs& a) {
   s.path = a.path;
   if (std::filesystem::is_regular_file(a.path)) {
     // A single scan file: points only (no labels or calibration without the dataset around it).
-    data::Scan scan = ends_with(a.path, ".pcd.bin") ? data::read_nuscenes_pcd_bin(a.path) : data::read_kitti_scan(a.path);
-    s.layout = ends_with(a.path, ".pcd.bin") ? "nuscenes scan file" : "kitti scan file";
+    s.layout = data::scan_file_format(a.path);
+    data::Scan scan = data::read_scan_file(a.path);
+    s.layout = s.layout == "kitti .bin" ? "kitti scan file" : s.layout == "nuscenes .pcd.bin" ? "nuscenes scan file"
+                                                                                           : s.layout + " scan file";
     add_scan(s, scan, 0);
   } else {
     data::DatasetSpec spec;
@@ -243,7 +242,7 @@ void register_data_commands(CLI::App& app, GlobalOptions& global) {
 
   auto ins = std::make_shared<InspectArgs>();
   CLI::App* i = app.add_subcommand("inspect", "Summarise a dataset folder or a single scan file");
-  i->add_option("path", ins->path, "Dataset root (sequences/ or v1.0-*/ inside) or a .bin/.pcd.bin file")->required();
+  i->add_option("path", ins->path, "Dataset root (sequences/ or v1.0-*/ inside) or a scan file (.bin, .pcd.bin, .pcd, .ply, .npy)")->required();
   i->add_option("--layout", ins->layout, "auto, kitti or nuscenes")->capture_default_str();
   i->add_option("--label-map", ins->label_map, "Label map name (configs/label_maps) or JSON path");
   i->add_option("--label-dir", ins->label_dir, "KITTI label folder name (e.g. velodyne)")->capture_default_str();

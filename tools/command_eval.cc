@@ -184,7 +184,8 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   e->add_option("--checkpoint,-c", a->checkpoint, "Checkpoint file or work folder (its checkpoints/last.ckpt)")->required();
   e->add_option("--data,-d", a->data, "Dataset root (default: the checkpoint's data.val, else data.train); with "
                                       "--robustness: the clean set (default: the manifest's input)");
-  e->add_option("--split", a->split, "all | train | val | test (SemanticKITTI sequences) | a split file")->capture_default_str();
+  e->add_option("--split", a->split, "all | train | val | test (SemanticKITTI sequences or nuScenes scenes) | mini_train | mini_val | "
+                "slidr_mini_train | slidr_mini_val (nuScenes) | a split file")->capture_default_str();
   e->add_option("--layout", a->layout, "auto | kitti | nuscenes")->capture_default_str();
   e->add_option("--label-map", a->label_map, "Label map of the data (name or JSON path; default: the dataset's)");
   e->add_option("--label-dir", a->label_dir, "KITTI layout: label folder name (e.g. velodyne)")->capture_default_str();
@@ -204,7 +205,7 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   CLI::App* i = app.add_subcommand("infer", "Predict a folder of scans (or one scan, or a dataset): SemanticKITTI "
                                             ".label files, optional PLY and BEV pictures of predictions and errors");
   i->add_option("--checkpoint,-c", b->checkpoint, "Checkpoint file or work folder")->required();
-  i->add_option("--input,-i", b->options.input, "Scan file (*.bin / *.pcd.bin), folder of scans or dataset root")->required();
+  i->add_option("--input,-i", b->options.input, "Scan file (*.bin / *.pcd.bin / *.pcd / *.ply / *.npy), folder of scans or dataset root")->required();
   i->add_option("--out,-o", b->options.output, "Output folder (never the input's folder or its labels/)")->required();
   i->add_flag("--force", b->force, "Write into a non-empty --out folder that is not an earlier infer output");
   i->add_flag("--ply", b->options.ply, "Also write <scan>.ply (binary, x y z + class colours)");

@@ -7,9 +7,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <stdexcept>
 
 #include "limoe/config/config.h"
+#include "limoe/io/console_log.h"
 #include "limoe/io/runtime.h"
 #include "stages/engine/distributed.h"
 #include "stages/engine/launcher.h"
@@ -84,6 +86,13 @@ void run_stage_command(const std::string& stage, const StageCliArgs& a, const Gl
   run.options.resolved_config = run.config;
   run.options.progress = !a.quiet;
   if (a.world_size > 1) run.options.distributed = stages::init_distributed(a.world_size, a.rank, a.master_addr, a.master_port);
+  // <work_dir>/console.log: what the lead rank shows on the console (docs/training.md).
+  std::unique_ptr<io::ConsoleLog> console;
+  if (a.rank == 0) {
+    std::string command;
+    for (const auto& arg : own_command_line()) command += (command.empty() ? "" : " ") + arg;
+    console = std::make_unique<io::ConsoleLog>((fs::path(run.options.work_dir) / "console.log").string(), command);
+  }
   body(run);
 }
 

@@ -29,5 +29,7 @@ void register_export_command(CLI::App& app, GlobalOptions& global);    // export
 void register_stage_commands(CLI::App& app, GlobalOptions& global);
 void register_analyze_command(CLI::App& app, GlobalOptions& global);    // analyze
 void register_convert_command(CLI::App& app, GlobalOptions& global);    // convert
+void register_splits_command(CLI::App& app, GlobalOptions& global);     // splits
+void register_plot_command(CLI::App& app, GlobalOptions& global);       // plot
 
 }  // namespace limoe::tools

@@ -92,6 +92,8 @@ int main(int argc, char** argv) {
   limoe::tools::register_stage_commands(app, global);
   limoe::tools::register_analyze_command(app, global);
   limoe::tools::register_convert_command(app, global);
+  limoe::tools::register_splits_command(app, global);
+  limoe::tools::register_plot_command(app, global);
   limoe::tools::add_numeric_checks(app);
 
   try {

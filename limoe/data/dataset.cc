@@ -6,6 +6,7 @@
 
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
+#include "limoe/data/nuscenes_splits.h"
 #include "limoe/io/atomic_file.h"
 
 #include <nlohmann/json.hpp>
@@ -40,17 +41,6 @@ class NuScenesAdapter : public Dataset {
  private:
   NuScenesDataset ds_;
 };
-
-std::string find_nuscenes_version(const fs::path& root) {
-  std::vector<std::string> found;
-  for (const auto& e : fs::directory_iterator(root))
-    if (e.is_directory() && e.path().filename().string().rfind("v1.0-", 0) == 0) found.push_back(e.path().filename().string());
-  if (found.size() == 1) return found[0];
-  if (found.empty()) throw std::runtime_error(root.string() + ": no v1.0-* table folder found");
-  std::string all;
-  for (const auto& f : found) all += " " + f;
-  throw std::runtime_error(root.string() + ": several table folders (" + all + " ); choose one with --version");
-}
 
 // <root>/dataset.json (written by `limoe_train generate`), or an empty object.
 nlohmann::json read_manifest(const fs::path& root) {
@@ -111,7 +101,7 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
   if (layout == "nuscenes") {
     NuScenesOptions o;
     o.root = spec.root;
-    o.version = spec.version.empty() ? find_nuscenes_version(root) : spec.version;
+    o.version = spec.version.empty() ? find_nuscenes_version(spec.root) : spec.version;
     o.label_map = !spec.label_map.empty() ? spec.label_map : !manifest_map.empty() ? manifest_map : "nuscenes";
     o.load_labels = spec.load_labels;
     o.load_images = spec.load_images;

@@ -22,6 +22,13 @@ std::vector<std::string> uniform_split(const std::vector<std::string>& ids, doub
   return out;
 }
 
+std::vector<std::string> kitti_split_sequences(const std::string& split) {
+  if (split == "train") return {"00", "01", "02", "03", "04", "05", "06", "07", "09", "10"};
+  if (split == "val") return {"08"};
+  if (split == "test") return {"11", "12", "13", "14", "15", "16", "17", "18", "19", "20", "21"};
+  return {};
+}
+
 void write_split_file(const std::string& path, const std::vector<std::string>& ids, double percent,
                       size_t total) {
   std::ostringstream os;

@@ -24,6 +24,10 @@ inline const std::vector<double>& standard_split_percents() {
   return kPercents;
 }
 
+// The official SemanticKITTI sequences of a split name: train 00-07, 09, 10; val 08; test 11-21
+// (docs/formats.md §1). Empty for any other name.
+std::vector<std::string> kitti_split_sequences(const std::string& split);
+
 // Writes split_<p>pct.txt for every standard fraction into `folder`; returns the paths.
 std::vector<std::string> write_standard_splits(const std::string& folder,
                                                const std::vector<std::string>& ids);

@@ -17,6 +17,7 @@
 
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/data/kitti_flat_reader.h"
+#include "limoe/data/nuscenes_splits.h"
 #include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
@@ -31,14 +32,6 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 bool is_split_file(const std::string& s) {
   return s.find('/') != std::string::npos || (s.size() > 4 && s.compare(s.size() - 4, 4, ".txt") == 0);
-}
-
-// The official SemanticKITTI sequences of a split name (docs/formats.md §1).
-std::vector<std::string> kitti_split_sequences(const std::string& split) {
-  if (split == "train") return {"00", "01", "02", "03", "04", "05", "06", "07", "09", "10"};
-  if (split == "val") return {"08"};
-  if (split == "test") return {"11", "12", "13", "14", "15", "16", "17", "18", "19", "20", "21"};
-  return {};
 }
 
 std::vector<std::string> present_sequences(const std::string& root) {
@@ -76,9 +69,11 @@ SelectedScans select_scans(const EvalData& d) {
   if (spec.cameras.empty()) spec.cameras = {"none"};
   spec.load_images = false;
   spec.load_labels = true;
-  const bool named_split = d.split == "train" || d.split == "val" || d.split == "test";
+  const bool kitti_split = d.split == "train" || d.split == "val" || d.split == "test";
+  const bool named_split = kitti_split || data::is_nuscenes_split_name(d.split);
   if (!named_split && d.split != "all" && !is_split_file(d.split))
-    throw std::invalid_argument("--split: '" + d.split + "' is none of all, train, val, test or a split file (*.txt)");
+    throw std::invalid_argument("--split: '" + d.split + "' is none of all, train, val, test, mini_train, mini_val, "
+                                "slidr_mini_train, slidr_mini_val or a split file (*.txt)");
   SelectedScans sel;
   if (data::is_flat_kitti_layout(spec.root)) {
     if (named_split) throw std::runtime_error(spec.root + ": --split " + d.split + " needs sequences/; this folder has velodyne/ only");
@@ -86,26 +81,38 @@ SelectedScans select_scans(const EvalData& d) {
   } else {
     sel.dataset = data::open_dataset(spec);
   }
-  if (named_split) {
-    if (sel.dataset->layout() != "kitti")
-      throw std::runtime_error(spec.root + ": --split " + d.split +
-                               " is defined for the SemanticKITTI layout only (nuScenes scene lists are not built "
-                               "in); use --split all on the version folder you want or a split file of sample tokens");
+  std::vector<std::string> wanted_ids;  // nuScenes named split: its sample tokens
+  if (named_split && sel.dataset->layout() == "nuscenes") {
+    const std::string version = spec.version.empty() ? data::find_nuscenes_version(spec.root) : spec.version;
+    const std::string table_dir = (fs::path(spec.root) / version).string();
+    wanted_ids = data::nuscenes_samples_in_scenes(table_dir, data::nuscenes_split_scenes(d.split));
+    if (wanted_ids.empty())
+      throw std::runtime_error(table_dir + ": no sample belongs to a scene of the nuScenes " + d.split +
+                               " split (scene.json names none of its scenes; train/val are v1.0-trainval, test is "
+                               "v1.0-test, mini_train/mini_val are v1.0-mini)");
+  } else if (named_split) {
+    if (!kitti_split)
+      throw std::runtime_error(spec.root + ": --split " + d.split + " is a nuScenes scene split; this is a " +
+                               sel.dataset->layout() + " dataset (use train, val, test, all or a split file)");
     const std::vector<std::string> present = present_sequences(spec.root);
     std::vector<std::string> wanted;
-    for (const auto& s : kitti_split_sequences(d.split))
+    for (const auto& s : data::kitti_split_sequences(d.split))
       if (std::find(present.begin(), present.end(), s) != present.end() &&
           (d.spec.sequences.empty() || std::find(d.spec.sequences.begin(), d.spec.sequences.end(), s) != d.spec.sequences.end()))
         wanted.push_back(s);
     if (wanted.empty())
       throw std::runtime_error(spec.root + ": --split " + d.split + " needs sequence(s) " +
-                               join(kitti_split_sequences(d.split)) + "; present: " + join(present) +
+                               join(data::kitti_split_sequences(d.split)) + "; present: " + join(present) +
                                " (use --split all or --sequences)");
     spec.sequences = wanted;
     sel.dataset = data::open_dataset(spec);
   }
   std::vector<std::string> ids = sel.dataset->ids();
-  if (is_split_file(d.split)) {
+  if (!wanted_ids.empty()) {
+    const std::set<std::string> keep(wanted_ids.begin(), wanted_ids.end());
+    for (size_t i = 0; i < ids.size(); ++i)
+      if (keep.count(ids[i])) sel.rows.push_back(i);
+  } else if (is_split_file(d.split)) {
     std::unordered_map<std::string, size_t> row;
     for (size_t i = 0; i < ids.size(); ++i) row.emplace(ids[i], i);
     for (const auto& id : data::read_split_file(d.split)) {

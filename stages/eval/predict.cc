@@ -12,6 +12,7 @@
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/point_file.h"
+#include "limoe/data/scan_file.h"
 #include "limoe/io/prediction_files.h"
 #include "limoe/viz/palette.h"
 
@@ -20,19 +21,10 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-bool ends_with(const std::string& s, const std::string& tail) {
-  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
-}
+bool is_scan_file(const fs::path& p) { return data::is_scan_file_name(p.string()); }
 
-bool is_scan_file(const fs::path& p) { return ends_with(p.filename().string(), ".bin"); }
-
-// "x.pcd.bin" -> "x", "000001.bin" -> "000001".
-std::string scan_stem(const fs::path& p) {
-  std::string name = p.filename().string();
-  for (const char* ext : {".pcd.bin", ".bin"})
-    if (ends_with(name, ext)) return name.substr(0, name.size() - std::string(ext).size());
-  return name;
-}
+// "x.pcd.bin" -> "x", "000001.bin" -> "000001", "x.npy" -> "x".
+std::string scan_stem(const fs::path& p) { return data::scan_file_stem(p.string()); }
 
 bool is_dataset_root(const fs::path& p) {
   if (!fs::is_directory(p)) return false;
@@ -109,15 +101,16 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
       for (const auto& e : fs::directory_iterator(input))
         if (e.is_regular_file() && is_scan_file(e.path())) files.push_back(e.path());
       std::sort(files.begin(), files.end());
-      if (files.empty()) throw std::runtime_error(o.input + ": no *.bin / *.pcd.bin scan files in this folder");
+      if (files.empty()) throw std::runtime_error(o.input + ": no *.bin / *.pcd.bin / *.pcd / *.ply / *.npy scan files in this folder");
     } else {
-      if (!is_scan_file(input)) throw std::runtime_error(o.input + ": not a scan file (*.bin or *.pcd.bin)");
+      if (!is_scan_file(input)) throw std::runtime_error(o.input + ": not a scan file (*.bin, *.pcd.bin, *.pcd, *.ply or *.npy)");
       files.push_back(input);
     }
     for (const auto& f : files) {
-      const bool nuscenes = ends_with(f.filename().string(), ".pcd.bin");
+      // Only KITTI .bin files have .label files beside them (or in ../labels).
+      const bool nuscenes = data::scan_file_format(f.string()) != "kitti .bin";
       items.push_back({scan_stem(f), scan_stem(f), [f, nuscenes, labels] {
-                         data::Scan s = nuscenes ? data::read_nuscenes_pcd_bin(f.string()) : data::read_kitti_scan(f.string());
+                         data::Scan s = data::read_scan_file(f.string());
                          s.id = scan_stem(f);
                          for (const fs::path& l : {f.parent_path() / (scan_stem(f) + ".label"),
                                                    f.parent_path().parent_path() / "labels" / (scan_stem(f) + ".label")})

@@ -5,12 +5,15 @@ set(LIMOE_TEST_SOURCES)
 list(APPEND LIMOE_TEST_SOURCES
   data/test_scan.cc
   data/test_splits.cc
+  data/test_nuscenes_splits.cc
+  data/test_scan_files.cc
   config/test_config.cc
   config/test_config_values.cc
   geometry/test_camera_projection.cc
   geometry/test_image_pairing.cc
   geometry/test_superpixels.cc
   io/test_io.cc
+  io/test_console_log.cc
   io/test_reliability.cc
   io/test_resources.cc
   metrics/test_confusion.cc
@@ -21,6 +24,7 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_bad_input.cc
   data/test_kitti_reader.cc
   data/test_label_map.cc
+  data/test_label_maps_zoo.cc
   data/test_nuscenes_reader.cc
 )
 # --- synthetic world ---

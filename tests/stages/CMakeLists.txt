@@ -12,6 +12,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_data_loader.cc
   test_trainer.cc
   test_distributed.cc
+  test_run_plots.cc
 )
 
 # --- losses and moe ---

@@ -225,3 +225,21 @@ foreach(scenario lock sigterm sigint kill9 enospc export_full)
     ${PROBE_CFG} ${EVD}/data ${REL}/faults ${scenario})
   set_tests_properties(tool.fault_${scenario} PROPERTIES TIMEOUT 600 DEPENDS tool.eval_train)
 endforeach()
+
+# --- zoo formats and splits (issue 17): scan files of every format predict identically; built-in
+# nuScenes splits and SLidR fractions; plots and the console log of a run.
+add_test(NAME tool.scan_formats_identical COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scan_format_tests.sh
+  $<TARGET_FILE:limoe_train> ${FX} ${EVD}/probe ${SCRATCH}/scan_formats)
+set_tests_properties(tool.scan_formats_identical PROPERTIES DEPENDS tool.eval_train SKIP_RETURN_CODE 77 TIMEOUT 300)
+add_test(NAME tool.nuscenes_splits COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/split_tests.sh
+  $<TARGET_FILE:limoe_train> ${EVD}/probe ${SCRATCH}/splits)
+set_tests_properties(tool.nuscenes_splits PROPERTIES DEPENDS tool.eval_train TIMEOUT 300)
+limoe_tool_test(help_splits ok "--percent" splits --help)
+limoe_tool_test(splits_missing_root fail "no/such/root" splits --data ${SCRATCH}/no/such/root --out ${SCRATCH}/x.txt)
+limoe_tool_test(inspect_bad_pcd fail "header_only.pcd" inspect ${CMAKE_CURRENT_SOURCE_DIR}/configs/header_only.pcd)
+limoe_tool_test(plot_run ok "val_miou.png" plot ${EVD}/probe --out ${SCRATCH}/plots)
+set_tests_properties(tool.plot_run PROPERTIES DEPENDS tool.eval_train)
+add_test(NAME tool.plot_files COMMAND ls ${SCRATCH}/plots/loss.png ${SCRATCH}/plots/lr.png ${EVD}/probe/console.log)
+set_tests_properties(tool.plot_files PROPERTIES DEPENDS tool.plot_run)
+limoe_tool_test(plot_not_a_run fail "metrics.jsonl" plot ${SCRATCH}/no_such_run)
+limoe_tool_test(plot_bad_line fail "bad_metrics/metrics.jsonl:2" plot ${CMAKE_CURRENT_SOURCE_DIR}/configs/bad_metrics)
