@@ -13,6 +13,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_trainer.cc
   test_best_checkpoint.cc
   test_distributed.cc
+  test_run_plots.cc
 )
 
 # --- losses and moe ---
