@@ -47,8 +47,11 @@ void BestCheckpointHook::consider(Trainer& t) {
 }
 
 bool BestCheckpointHook::offer(Trainer& t, double miou) {
+  // A step without a score yet (after_epoch runs before the end-of-training eval) stays open, so
+  // after_train can still offer it once the eval hook has scored it.
+  if (std::isnan(miou)) return false;
   offered_step_ = t.step();
-  if (std::isnan(miou) || !(miou > best_miou_)) return false;
+  if (!(miou > best_miou_)) return false;
   const fs::path dir = t.checkpoint_dir();
   const fs::path step_file = dir / checkpoint_step_file_name(t.step());
   const fs::path best = dir / "best.ckpt";

@@ -93,7 +93,7 @@ TEST_CASE("best.ckpt holds the step of the best validation mIoU; last.ckpt and b
   CHECK_FALSE(fs::equivalent(copy / "checkpoints" / "best.ckpt", ck2 / "best.ckpt"));
 }
 
-TEST_CASE("--resume auto from a cp -r copy continues from last.ckpt and keeps the earlier best",
+TEST_CASE("resume auto from a cp -r copy continues from last.ckpt and keeps the earlier best",
           "[stages][trainer][checkpoint][best]") {
   const auto dir = limoe::test::scratch_dir("best_resume_a");
   auto cfg = limoe::test::tiny_engine_config(4, 5, 0);
