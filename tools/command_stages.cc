@@ -95,7 +95,12 @@ void run_stage_command(const std::string& stage, const StageCliArgs& a, const Gl
     for (const auto& arg : own_command_line()) command += (command.empty() ? "" : " ") + arg;
     console = std::make_unique<io::ConsoleLog>((fs::path(run.options.work_dir) / "console.log").string(), command);
   }
-  body(run);
+  try {
+    body(run);
+  } catch (const std::exception& e) {
+    if (console) console->record_error(e.what());  // the console shows it after the log has closed
+    throw;
+  }
 }
 
 void register_stage_commands(CLI::App& app, GlobalOptions& global) {

@@ -5,6 +5,8 @@
 #include <iostream>
 #include <stdexcept>
 
+#include "limoe/io/error_text.h"
+
 namespace limoe::io {
 
 // Forwards every character to the console's buffer; the file gets finished lines only.
@@ -93,6 +95,14 @@ ConsoleLog::ConsoleLog(const std::string& path, const std::string& header, size_
   err_tee_ = std::make_unique<Tee>(old_err_, &file_, &g_console_log_written, max_bytes);
   std::cout.rdbuf(out_tee_.get());
   std::cerr.rdbuf(err_tee_.get());
+}
+
+void ConsoleLog::record_error(const std::string& message) {
+  std::cout.flush();
+  std::cerr.flush();
+  out_tee_->finish_line();
+  err_tee_->finish_line();
+  file_ << "error: " << clean_error_text(message) << "\n" << std::flush;
 }
 
 ConsoleLog::~ConsoleLog() {

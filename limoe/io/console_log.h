@@ -22,6 +22,11 @@ class ConsoleLog {
   ConsoleLog(const ConsoleLog&) = delete;
   ConsoleLog& operator=(const ConsoleLog&) = delete;
 
+  // Writes "error: <message>" (without a C++ backtrace) to the file only: the run's failure is
+  // reported on the console after the log has closed, but belongs at the end of the log. Written
+  // even when the size cap is reached.
+  void record_error(const std::string& message);
+
   class Tee;  // the stream buffer behind each captured stream
 
  private:

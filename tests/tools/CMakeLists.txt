@@ -290,5 +290,11 @@ limoe_tool_test(plot_run ok "val_miou.png" plot ${EVD}/probe --out ${SCRATCH}/pl
 set_tests_properties(tool.plot_run PROPERTIES DEPENDS tool.eval_train)
 add_test(NAME tool.plot_files COMMAND ls ${SCRATCH}/plots/loss.png ${SCRATCH}/plots/lr.png ${EVD}/probe/console.log)
 set_tests_properties(tool.plot_files PROPERTIES DEPENDS tool.plot_run)
+# A run that fails ends its console.log with the error paragraph the console showed.
+limoe_tool_test(console_log_failed_run fail "no_such_root" probe
+  --config ${PROJECT_SOURCE_DIR}/configs/probe_minkunet34-tiny_linear-tiny_synthetic.json --work-dir ${SCRATCH}/failed_run
+  --quiet --set init_from=null --set data.train.root=${SCRATCH}/no_such_root --set data.val=null)
+add_test(NAME tool.console_log_has_error COMMAND grep -q "^error: .*no_such_root" ${SCRATCH}/failed_run/console.log)
+set_tests_properties(tool.console_log_has_error PROPERTIES DEPENDS tool.console_log_failed_run)
 limoe_tool_test(plot_not_a_run fail "metrics.jsonl" plot ${SCRATCH}/no_such_run)
 limoe_tool_test(plot_bad_line fail "bad_metrics/metrics.jsonl:2" plot ${CMAKE_CURRENT_SOURCE_DIR}/configs/bad_metrics)

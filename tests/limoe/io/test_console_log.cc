@@ -28,4 +28,15 @@ TEST_CASE("console log keeps finished lines of cout and cerr, last state of redr
   const std::string text = limoe::io::read_file(path);
   CHECK(text.find("# second run\n# console.log cut at 10 bytes\n") != std::string::npos);
   CHECK(text.find("more") == std::string::npos);
+  {
+    // The failure goes to the end of the file (past the cap), without the C++ backtrace, and not
+    // to the console (the caller reports it there once).
+    limoe::io::ConsoleLog log(path, "third run", 10);
+    std::cerr << "0123456789abcdef\n" << "half a line";
+    log.record_error("data.train.root: folder not found\nException raised from f at x.cpp:1\nframe #0: g()");
+  }
+  const std::string after = limoe::io::read_file(path);
+  CHECK(after.size() > text.size());
+  CHECK(after.substr(text.size()).find("error: data.train.root: folder not found\n") != std::string::npos);
+  CHECK(after.find("frame #0") == std::string::npos);
 }
