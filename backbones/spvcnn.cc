@@ -17,6 +17,10 @@ SPVCNNOptions SPVCNNOptions::from_json(const nlohmann::json& j, const std::strin
   o.unet(MinkUNetOptions::read(c));
   o.dropout(c.get<double>("dropout", o.dropout()));
   o.point_branch(c.get<std::string>("point_branch", o.point_branch()));
+  o.point_bn_momentum(c.get<double>("point_bn_momentum", o.point_bn_momentum()));
+  o.point_bn_eps(c.get<double>("point_bn_eps", o.point_bn_eps()));
+  if (!(o.point_bn_momentum() >= 0 && o.point_bn_momentum() <= 1)) c.fail("point_bn_momentum", "must be in [0, 1]");
+  if (!(o.point_bn_eps() > 0)) c.fail("point_bn_eps", "must be > 0");
   if (o.dropout() < 0 || o.dropout() >= 1) c.fail("dropout", "must be in [0, 1)");
   if (o.point_branch() != "voxels" && o.point_branch() != "points")
     c.fail("point_branch", "expected \"voxels\" or \"points\", got \"" + o.point_branch() + "\"");
@@ -64,7 +68,7 @@ SPVCNNImpl::SPVCNNImpl(const SPVCNNOptions& o) : options(o) {
   options.unet().validate();
   layers_.build(*this, options.unet());
   const MinkUNetOptions& u = options.unet();
-  NormOptions n{u.bn_eps(), u.bn_momentum()};
+  const NormOptions n{options.point_bn_eps(), options.point_bn_momentum()};
   const size_t levels = layers_.enc_ch.size();
   TORCH_CHECK(levels >= 3, "SPVCNN: needs at least 3 levels (fusion after the second decoder level)");
   // Point MLPs: stem -> bottleneck, bottleneck -> decoder level 2, level 2 -> output.
@@ -139,8 +143,10 @@ BackboneOutput SPVCNNImpl::forward(const BackboneInput& input) {
   out.voxel_coords = view.coords;
   out.point_to_voxel = view.inverse;
   if (on_points) {
+    // Per point only: the voxels' own features are the decoder's before the last fusion, so
+    // voxel_feats stays undefined and every consumer (stage-1 and CML embeddings, which use
+    // voxel_feats + point_to_voxel when both are set) takes the fused per-point output.
     out.point_feats = out_feats;
-    out.voxel_feats = x.feats;
   } else {
     out.voxel_feats = out_feats;
     out.point_feats = out_feats.index_select(0, view.inverse);

@@ -18,6 +18,7 @@ list(APPEND LIMOE_CORE_SOURCES
   geometry/camera_projection.cc
   geometry/image_pairing.cc
   geometry/superpixels.cc
+  geometry/slic_full_resolution.cc
   metrics/confusion.cc
 )
 

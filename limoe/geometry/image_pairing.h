@@ -15,6 +15,10 @@ struct PairingOptions {
   int64_t height = 224;        // network image size (LiMoE: a plain resize of the full image)
   int64_t width = 448;
   double min_depth = 1.0;      // points closer to the camera than this are not paired
+  // true (LiMoE / SLidR): keep 0 < u < W - 1, 0 < v < H - 1, pixel = round(u) at full size, then
+  // round(pixel * scale) clamped to size - 1 at the network size. false (this project's earlier
+  // rule): the devkit's 1 < u < W - 1, 1 < v < H - 1 and floor(u * scale).
+  bool upstream_pixels = true;
   SuperpixelOptions superpixels;
   // false: leave CameraView::superpixels undefined (the caller has them cached, or needs none).
   bool compute_superpixels = true;
@@ -32,10 +36,9 @@ struct CameraView {
   at::Tensor class_mask;   // [h, w] int64 train ids at the network size (undefined if the camera has none)
 };
 
-// Projects the scan into `camera` (depth > min_depth, 1-px margin as the devkit), resizes the image
-// bilinearly and the mask nearest, computes superpixels on the resized image (SLIC at full
-// resolution costs ~30x more on CPU; the segments are the same scale relative to the image), and
-// rescales the pairs. The camera must hold its image. Throws naming scan.source otherwise.
+// Projects the scan into `camera` (depth > min_depth, the margins of `upstream_pixels`), resizes the image
+// bilinearly and the mask nearest, computes superpixels (on the resized image, or at full
+// resolution and resized nearest with SuperpixelOptions::full_resolution), and rescales the pairs. The camera must hold its image. Throws naming scan.source otherwise.
 CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, const PairingOptions& options);
 
 // Mirrors a view left-right in place of a copy: image, superpixels, mask and pair columns.

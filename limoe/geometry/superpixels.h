@@ -12,6 +12,12 @@ struct SuperpixelOptions {
   double blur_sigma = 3.0;  // Gaussian pre-smoothing, as the reference (skimage sigma = 3)
   int iterations = 10;
   int min_element_percent = 25;  // enforceLabelConnectivity: merge segments smaller than this % of the region
+  // false: OpenCV SLIC on the image resized to the network size (ruler, min_element_percent), ~30x
+  // cheaper. true: SLidR's / LiMoE's segments: skimage-style SLIC on the full camera image
+  // (slic_full_resolution.h with num_segments, compactness, blur_sigma as its sigma, iterations),
+  // then resized nearest to the network size (image_pairing.h).
+  bool full_resolution = false;
+  double compactness = 6.0;  // full_resolution only: skimage's compactness on CIE-Lab
 };
 
 // image: [H, W, 3] uint8 RGB. Returns [H, W] int64 segment ids 0..S-1, consecutive, numbered in

@@ -37,8 +37,12 @@ at::Tensor to_int16(const at::Tensor& ids, int64_t h, int64_t w, const std::stri
 SuperpixelCache::SuperpixelCache(std::string folder, geometry::SuperpixelOptions o, int64_t height, int64_t width)
     : folder_(std::move(folder)), height_(height), width_(width) {
   std::ostringstream tag;
-  tag << "slic" << o.num_segments << "_r" << o.ruler << "_s" << o.blur_sigma << "_i" << o.iterations << "_m"
-      << o.min_element_percent << "_" << height << "x" << width;
+  if (o.full_resolution)
+    tag << "slicfull" << o.num_segments << "_c" << o.compactness << "_s" << o.blur_sigma << "_i" << o.iterations << "_"
+        << height << "x" << width;
+  else
+    tag << "slic" << o.num_segments << "_r" << o.ruler << "_s" << o.blur_sigma << "_i" << o.iterations << "_m"
+        << o.min_element_percent << "_" << height << "x" << width;
   tag_ = sanitize(tag.str());
   if (!folder_.empty()) fs::create_directories(folder_);
 }

@@ -12,6 +12,12 @@ geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj) {
   o.blur_sigma = obj.get<double>("blur_sigma", o.blur_sigma);
   o.iterations = obj.get<int>("iterations", o.iterations);
   o.min_element_percent = obj.get<int>("min_element_percent", o.min_element_percent);
+  const std::string method = obj.get<std::string>("method", o.full_resolution ? "full_resolution" : "resized");
+  if (method != "resized" && method != "full_resolution")
+    obj.fail("method", "expected \"resized\" or \"full_resolution\", got \"" + method + "\"");
+  o.full_resolution = method == "full_resolution";
+  o.compactness = obj.get<double>("compactness", o.compactness);
+  if (!(o.compactness > 0)) obj.fail("compactness", "must be > 0");
   if (o.num_segments < 1) obj.fail("num_segments", "must be >= 1");
   if (!(o.ruler > 0)) obj.fail("ruler", "must be > 0");
   if (o.blur_sigma < 0) obj.fail("blur_sigma", "must be >= 0");
@@ -32,6 +38,9 @@ void read_superpoint_keys(config::ConfigObject& p, double& temperature, losses::
     p.fail("loss_form", e.what());
   }
   pairing.min_depth = p.get<double>("min_depth", pairing.min_depth);
+  const std::string pixels = p.get<std::string>("pixels", pairing.upstream_pixels ? "upstream" : "floor");
+  if (pixels != "upstream" && pixels != "floor") p.fail("pixels", "expected \"upstream\" or \"floor\", got \"" + pixels + "\"");
+  pairing.upstream_pixels = pixels == "upstream";
   if (p.has("superpixels")) pairing.superpixels = read_superpixel_options(p.object("superpixels"));
   superpixel_cache = p.get<std::string>("superpixel_cache", superpixel_cache);
 }

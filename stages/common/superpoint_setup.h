@@ -17,11 +17,13 @@
 namespace limoe::stages {
 
 // {"num_segments" (>= 1), "ruler" (> 0), "blur_sigma" (>= 0), "iterations" (>= 1),
-//  "min_element_percent" (>= 0)}; unknown keys are errors.
+//  "min_element_percent" (>= 0), "method" ("resized" | "full_resolution"), "compactness" (> 0,
+//  full_resolution only)}; unknown keys are errors.
 geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj);
 
 // From the stage's section ("pretrain" or "cml"), in this order: "temperature" (> 0), "loss_form"
-// ("released" | "paper_eq3"), "min_depth", "superpixels" {read_superpixel_options} and
+// ("released" | "paper_eq3"), "min_depth", "pixels" ("upstream" | "floor": the pairing rule of
+// geometry::PairingOptions::upstream_pixels), "superpixels" {read_superpixel_options} and
 // "superpixel_cache". Every argument's value on entry is the default of its key.
 void read_superpoint_keys(config::ConfigObject& section, double& temperature, losses::ContrastiveForm& form,
                           geometry::PairingOptions& pairing, std::string& superpixel_cache);

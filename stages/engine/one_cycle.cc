@@ -35,14 +35,17 @@ LrSchedule::LrSchedule(SchedulerConfig cfg, int64_t total_steps, std::vector<dou
 }
 
 double LrSchedule::phase_value(int64_t step, double start, double peak, double end) const {
-  const double T = static_cast<double>(total_);
-  const double t_up = cfg_.pct_start * T;
-  const double t = static_cast<double>(std::max<int64_t>(0, std::min(step, total_)));
+  // PyTorch's OneCycleLR phase ends: the warm-up ends at step pct_start * T - 1, the annealing at
+  // step T - 1 (the last step that runs), so the first step uses `start`, the last one `end`.
+  const double last = static_cast<double>(total_ - 1);
+  const double t_up = cfg_.pct_start * static_cast<double>(total_) - 1.0;
+  const double t = static_cast<double>(std::max<int64_t>(0, std::min(step, total_ - 1)));
   double a, b, frac;
-  if (t <= t_up) {
+  if (t_up >= 0 && t <= t_up) {
+    // t_up = 0 divides by zero in PyTorch; the warm-up is then the single step 0, at the peak.
     a = start, b = peak, frac = t_up > 0 ? t / t_up : 1.0;
   } else {
-    a = peak, b = end, frac = (t - t_up) / (T - t_up);
+    a = peak, b = end, frac = (t - t_up) / (last - t_up);  // last - t_up = T (1 - pct) > 0
   }
   if (cfg_.anneal == "linear") return a + (b - a) * frac;
   return a + (b - a) * (1.0 - std::cos(M_PI * frac)) / 2.0;

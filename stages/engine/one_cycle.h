@@ -35,10 +35,11 @@ class LrSchedule {
   // max_lrs: the peak lr of each optimizer group, in group order.
   LrSchedule(SchedulerConfig cfg, int64_t total_steps, std::vector<double> max_lrs);
 
-  // OneCycle with T = total_steps, t_up = pct_start * T: lr rises from max/div to max over
-  // [0, t_up], then falls to max/(div*final_div) over [t_up, T]; each phase interpolates
-  // a + (b - a)(1 - cos(pi * frac))/2 (cos) or a + (b - a) * frac (linear). Steps past T stay at
-  // the final value. `step` is the number of steps done before the one this lr is used for.
+  // OneCycle as PyTorch's OneCycleLR (two phases) with T = total_steps and t_up = pct_start * T - 1:
+  // lr rises from max/div at step 0 to max at step t_up, then falls to max/(div*final_div) at step
+  // T - 1; each phase interpolates a + (b - a)(1 - cos(pi * frac))/2 (cos) or a + (b - a) * frac
+  // (linear). Steps past T - 1 stay at the final value. `step` is the number of steps done before
+  // the one this lr is used for (PyTorch's step count).
   double lr_at(int64_t step, double max_lr) const;
   // beta1 at `step` (only meaningful with cycle_momentum).
   double momentum_at(int64_t step) const;

@@ -27,4 +27,18 @@ at::Tensor boundary_loss_from_probs(const at::Tensor& probs, const at::Tensor& l
 // The same on logits [B, C, H, W]: softmax over dim 1 first (as FRNet's BoundaryLoss).
 at::Tensor boundary_loss(const at::Tensor& logits, const at::Tensor& labels, int64_t ignore_index);
 
+// FRNet's treatment of unlabelled pixels for a head with NO output for them (this project's heads
+// predict C classes, FRNet's C + 1 with the ignore class as the last one): labels equal to
+// ignore_index (which must lie outside [0, C)) become one-hot class C, so Y = one-hot over C + 1
+// classes and, in every predicted channel c < C, an unlabelled pixel is "not c": a class next to an
+// empty pixel has a boundary there, exactly as in FRNet. Nothing is masked; the 3x3 maxima and sums
+// run over every pixel. The loss is the mean over (b, c < C) of 1 - BF1: the ignore channel's own
+// term is left out, as there is no prediction for it (FRNet's term for it would be a mean over
+// C + 1 channels including a prediction we do not have).
+at::Tensor boundary_loss_unlabelled_as_class_from_probs(const at::Tensor& probs,
+                                                        const at::Tensor& labels,
+                                                        int64_t ignore_index);
+at::Tensor boundary_loss_unlabelled_as_class(const at::Tensor& logits, const at::Tensor& labels,
+                                             int64_t ignore_index);
+
 }  // namespace limoe::stages::losses

@@ -18,4 +18,12 @@ namespace limoe::stages::losses {
 at::Tensor cross_entropy(const at::Tensor& logits, const at::Tensor& labels, int64_t ignore_index,
                          const at::Tensor& class_weights = at::Tensor());
 
+// The same sum with the denominator of mmdet's CrossEntropyLoss(avg_non_ignore=False), which FRNet's
+// frustum heads use: the number of ALL label entries, ignored ones included (they add 0), i.e.
+// sum_i w_{y_i} * nll_i / N over the non-ignored i, N = labels.numel() (w = 1 without weights; the
+// weights are NOT in the denominator). No entry gives 0, connected to the graph.
+at::Tensor cross_entropy_over_all(const at::Tensor& logits, const at::Tensor& labels,
+                                  int64_t ignore_index,
+                                  const at::Tensor& class_weights = at::Tensor());
+
 }  // namespace limoe::stages::losses

@@ -1,4 +1,4 @@
-// majority_labels and range_image_labels.
+// majority_labels, first_point_labels and range_image_labels.
 #include "stages/sms/projected_labels.h"
 
 #include <ATen/ATen.h>
@@ -25,6 +25,23 @@ at::Tensor majority_labels(const at::Tensor& labels, const at::Tensor& groups, i
   const at::Tensor tie = at::arange(num_classes - 1, -1, -1, at::kLong);
   const at::Tensor best = (votes * (num_classes + 1) + tie).argmax(1);
   return at::where(votes.sum(1) > 0, best, at::full_like(best, num_classes));
+}
+
+at::Tensor first_point_labels(const at::Tensor& labels, const at::Tensor& groups, int64_t num_groups, int64_t num_classes) {
+  TORCH_CHECK(labels.dim() == 1 && labels.scalar_type() == at::kLong, "first_point_labels: labels must be [P] int64");
+  TORCH_CHECK(groups.dim() == 1 && groups.scalar_type() == at::kLong && groups.size(0) == labels.size(0),
+              "first_point_labels: groups must be [", labels.size(0), "] int64, got ", groups.sizes());
+  TORCH_CHECK(num_groups >= 0 && num_classes > 0, "first_point_labels: bad sizes");
+  const int64_t p = labels.size(0);
+  if (p == 0) return at::full({num_groups}, num_classes, at::kLong);
+  TORCH_CHECK(groups.min().item<int64_t>() >= 0 && groups.max().item<int64_t>() < num_groups,
+              "first_point_labels: groups outside [0, ", num_groups, ")");
+  TORCH_CHECK(labels.min().item<int64_t>() >= 0 && labels.max().item<int64_t>() <= num_classes,
+              "first_point_labels: labels outside [0, ", num_classes, "]");
+  at::Tensor first = at::full({num_groups}, p, at::kLong);  // p = "no point"
+  first.scatter_reduce_(0, groups, at::arange(p, at::kLong), "amin", true);
+  const at::Tensor has = first < p;
+  return at::where(has, labels.index_select(0, first.clamp_max(p - 1)), at::full_like(first, num_classes));
 }
 
 at::Tensor range_image_labels(const at::Tensor& labels, const at::Tensor& batch_index, const at::Tensor& rows,

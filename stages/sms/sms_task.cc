@@ -30,7 +30,15 @@ double weight(config::ConfigObject& o, const std::string& key, double fallback) 
   return w;
 }
 
-void read_weights(config::ConfigObject l, SmsLossWeights& w) {
+// A two-way choice: true for `yes` (the default), false for `no`; anything else fails naming the key.
+bool sms_choice(config::ConfigObject& o, const std::string& key, const std::string& yes, const std::string& no,
+                bool fallback) {
+  const std::string v = o.get<std::string>(key, fallback ? yes : no);
+  if (v != yes && v != no) o.fail(key, "must be \"" + yes + "\" or \"" + no + "\", got \"" + v + "\"");
+  return v == yes;
+}
+
+void read_weights(config::ConfigObject l, SmsLossWeights& w, SmsLossForms& forms) {
   if (l.has("fused")) {
     auto o = l.object("fused");
     w.fused_ce = weight(o, "ce", w.fused_ce);
@@ -42,12 +50,17 @@ void read_weights(config::ConfigObject l, SmsLossWeights& w) {
     w.range_lovasz = weight(o, "lovasz", w.range_lovasz);
     w.range_boundary = weight(o, "boundary", w.range_boundary);
     w.range_point_ce = weight(o, "point_ce", w.range_point_ce);
+    forms.range_heads_sum = sms_choice(o, "heads", "sum", "mean", forms.range_heads_sum);
+    forms.range_ce_over_all = sms_choice(o, "ce_average", "all_pixels", "labelled", forms.range_ce_over_all);
+    forms.range_boundary_as_class =
+        sms_choice(o, "boundary_unlabelled", "as_class", "masked", forms.range_boundary_as_class);
     o.finish();
   }
   if (l.has("voxel")) {
     auto o = l.object("voxel");
     w.voxel_ce = weight(o, "ce", w.voxel_ce);
     w.voxel_lovasz = weight(o, "lovasz", w.voxel_lovasz);
+    forms.voxel_first_point = sms_choice(o, "labels", "first_point", "vote", forms.voxel_first_point);
     o.finish();
   }
   if (l.has("point")) {
@@ -58,12 +71,13 @@ void read_weights(config::ConfigObject l, SmsLossWeights& w) {
   l.finish();
 }
 
-// Mean of f over the range-image heads.
+// Sum (FRNet: each frustum head's losses are separate terms of the total) or mean of f over the
+// range-image heads.
 template <typename F>
-torch::Tensor mean_over_heads(const std::vector<at::Tensor>& heads, F f) {
+torch::Tensor reduce_over_heads(const std::vector<at::Tensor>& heads, bool sum, F f) {
   torch::Tensor acc;
   for (const auto& h : heads) acc = acc.defined() ? acc + f(h) : f(h);
-  return acc / static_cast<double>(heads.size());
+  return sum ? acc : acc / static_cast<double>(heads.size());
 }
 
 }  // namespace
@@ -91,7 +105,7 @@ SmsConfig SmsConfig::read(config::ConfigObject& root) {
   }
   if (root.has("sms")) {
     auto s = root.object("sms");
-    if (s.has("loss")) read_weights(s.object("loss"), c.weights);
+    if (s.has("loss")) read_weights(s.object("loss"), c.weights, c.forms);
     c.backbone_lr = s.get<double>("backbone_lr", c.backbone_lr);
     if (!(c.backbone_lr >= 0)) s.fail("backbone_lr", "must be >= 0");
     c.eval_every = s.get<int64_t>("eval_every", c.eval_every);
@@ -196,16 +210,26 @@ LossDict SmsTask::losses(const SmsForward& f, const data::Batch& batch) const {
       const auto& first = out.range_logits[0];
       const at::Tensor pix = range_image_labels(labels, batch.batch_index, out.range_rows, out.range_cols, first.size(0),
                                                 first.size(2), first.size(3), C);
-      d[name + ".ce"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::cross_entropy(h, pix, C); });
-      d[name + ".lovasz"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::lovasz_softmax(h, pix, C); });
-      d[name + ".boundary"] = mean_over_heads(out.range_logits, [&](const at::Tensor& h) { return losses::boundary_loss(h, pix, C); });
+      const SmsLossForms& fm = cfg_.forms;
+      const bool sum = fm.range_heads_sum;
+      d[name + ".ce"] = reduce_over_heads(out.range_logits, sum, [&](const at::Tensor& h) {
+        return fm.range_ce_over_all ? losses::cross_entropy_over_all(h, pix, C) : losses::cross_entropy(h, pix, C);
+      });
+      d[name + ".lovasz"] =
+          reduce_over_heads(out.range_logits, sum, [&](const at::Tensor& h) { return losses::lovasz_softmax(h, pix, C); });
+      d[name + ".boundary"] = reduce_over_heads(out.range_logits, sum, [&](const at::Tensor& h) {
+        return fm.range_boundary_as_class ? losses::boundary_loss_unlabelled_as_class(h, pix, C)
+                                          : losses::boundary_loss(h, pix, C);
+      });
       d[name + ".point_ce"] = losses::cross_entropy(out.logits, labels, C);
       term = w.range_ce * d[name + ".ce"] + w.range_lovasz * d[name + ".lovasz"] + w.range_boundary * d[name + ".boundary"] +
              w.range_point_ce * d[name + ".point_ce"];
     } else if (kind == "voxel") {
       if (!out.voxel_logits.defined() || !out.point_to_voxel.defined())
         throw std::runtime_error("sms: net " + name + " has loss \"voxel\" but gives no voxel logits (use a voxel net)");
-      const at::Tensor vl = majority_labels(labels, out.point_to_voxel, out.voxel_logits.size(0), C);
+      const int64_t nv = out.voxel_logits.size(0);
+      const at::Tensor vl = cfg_.forms.voxel_first_point ? first_point_labels(labels, out.point_to_voxel, nv, C)
+                                                         : majority_labels(labels, out.point_to_voxel, nv, C);
       d[name + ".ce"] = losses::cross_entropy(out.voxel_logits, vl, C);
       d[name + ".lovasz"] = losses::lovasz_softmax(out.voxel_logits, vl, C);
       term = w.voxel_ce * d[name + ".ce"] + w.voxel_lovasz * d[name + ".lovasz"];

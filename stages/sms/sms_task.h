@@ -39,6 +39,15 @@ struct SmsLossWeights {
   double point_ce = 1.0;
 };
 
+// How the view terms are computed; the defaults are FRNet's / LiMoE's (docs/upstream.md 1.5, 2.4,
+// 2.5), the alternatives this project's earlier choices (docs/config.md "sms").
+struct SmsLossForms {
+  bool range_heads_sum = true;         // "heads": "sum" over the 4 frustum heads (FRNet) | "mean"
+  bool range_ce_over_all = true;       // "ce_average": "all_pixels" (mmdet avg_non_ignore=False) | "labelled"
+  bool range_boundary_as_class = true; // "boundary_unlabelled": "as_class" (FRNet) | "masked"
+  bool voxel_first_point = true;       // voxel "labels": "first_point" (LiMoE) | "vote"
+};
+
 // The stage's keys (the engine reads "train", "optimizer", "scheduler", "init_from"):
 // "model": {"nets": {"<name>": {"backbone": {...}, "init_from": {...} | null,
 //                               "loss": "range" | "voxel" | "point"}, ...},
@@ -48,8 +57,9 @@ struct SmsLossWeights {
 //           "moe": {"strategy": "moe", "noise": true, "noise_in_eval": false}}
 //   Every net's backbone gets num_classes = C (set here, so heads always match the data).
 // "data": {"train": {DataSourceConfig} (label fraction: "split_file" / "percent"), "val": {...}}
-// "sms": {"loss": {"fused": {"ce"}, "range": {"ce", "lovasz", "boundary", "point_ce"},
-//                  "voxel": {"ce", "lovasz"}, "point": {"ce"}},
+// "sms": {"loss": {"fused": {"ce"}, "range": {"ce", "lovasz", "boundary", "point_ce", "heads",
+//                                             "ce_average", "boundary_unlabelled"},
+//                  "voxel": {"ce", "lovasz", "labels"}, "point": {"ce"}},
 //         "backbone_lr": 0.001 (the nets' trunks; heads and the MoE use optimizer.lr),
 //         "eval_every": 0 (epochs; 0 = at the end)}
 // "augment": {AugmentConfig} (one draw per scan, shared by all nets)
@@ -60,6 +70,7 @@ struct SmsConfig {
   DataSourceConfig train_data;
   std::optional<DataSourceConfig> val_data;
   SmsLossWeights weights;
+  SmsLossForms forms;
   double backbone_lr = 0.001;
   int64_t eval_every = 0;
   AugmentConfig augment;

@@ -206,3 +206,64 @@ TEST_CASE("backbone input errors name the field", "[backbones][errors]") {
   bad.points[0][0] = NAN;
   CHECK_THROWS_WITH(net->forward(bad), Catch::Contains("NaN"));
 }
+
+TEST_CASE("SPVCNN point branch: BatchNorm1d momentum 0.1 / eps 1e-5 (PyTorch defaults, as upstream)",
+          "[backbones][spvcnn]") {
+  torch::manual_seed(0);
+  nlohmann::json cfg = limoe::test::tiny_backbone_config("spvcnn34");
+  cfg["bn_momentum"] = 0.02;  // the UNet's sparse BNs keep the config's momentum
+  auto net = bb::build_backbone(cfg);
+  int point_bns = 0;
+  for (const auto& item : net->named_modules()) {
+    auto* bn = item.value()->as<torch::nn::BatchNorm1d>();
+    if (!bn) continue;
+    INFO(item.key());
+    const bool point = item.key().rfind("point_transforms.", 0) == 0;
+    CHECK(bn->options.momentum().value() == Approx(point ? 0.1 : 0.02));
+    CHECK(bn->options.eps() == Approx(1e-5));
+    if (!point) continue;
+    ++point_bns;
+    // PyTorch's running-statistics update with momentum 0.1, computed here by hand from a batch:
+    // mean <- 0.9 * 0 + 0.1 * batch mean, var <- 0.9 * 1 + 0.1 * unbiased batch variance.
+    bn->reset_running_stats();
+    bn->train();
+    const int64_t c = bn->options.num_features();
+    const at::Tensor x = torch::arange(4 * c, torch::kFloat).reshape({4, c}).pow(1.5);
+    bn->forward(x);
+    CHECK(torch::allclose(bn->running_mean, 0.1 * x.mean(0), 1e-5, 1e-6));
+    const at::Tensor unbiased_var = (x - x.mean(0)).pow(2).sum(0) / static_cast<double>(x.size(0) - 1);
+    CHECK(torch::allclose(bn->running_var, 0.9 + 0.1 * unbiased_var, 1e-5, 1e-5));
+  }
+  CHECK(point_bns == 3);  // one per point MLP (stem -> bottleneck, -> decoder level 2, -> output)
+  nlohmann::json bad = cfg;
+  bad["point_bn_momentum"] = 1.5;
+  CHECK_THROWS_WITH(bb::build_backbone(bad), Catch::Contains("point_bn_momentum"));
+}
+
+TEST_CASE("SPVCNN point_branch points: per-point output only, fused after the last point MLP",
+          "[backbones][spvcnn]") {
+  torch::manual_seed(0);
+  nlohmann::json cfg = limoe::test::tiny_backbone_config("spvcnn34");
+  cfg["point_branch"] = "points";
+  auto net = bb::build_backbone(cfg);
+  net->eval();
+  bb::BackboneInput in = limoe::test::make_input({scan(1)});
+  torch::NoGradGuard ng;
+  const bb::BackboneOutput out = net->forward(in);
+  // No per-voxel features (they would be the decoder's, before the last fusion), so consumers use
+  // point_feats; the voxel map is still given.
+  CHECK(!out.voxel_feats.defined());
+  CHECK(!out.voxel_logits.defined());
+  REQUIRE(out.point_to_voxel.defined());
+  REQUIRE(out.point_feats.size(0) == in.points.size(0));
+  // Two points of one voxel at different positions get different features (trilinear devoxelize
+  // of the raw positions), which a per-voxel output could not give.
+  const at::Tensor v = out.point_to_voxel;
+  const at::Tensor order = std::get<1>(v.sort());
+  const at::Tensor sv = v.index_select(0, order);
+  const at::Tensor same = (sv.slice(0, 1) == sv.slice(0, 0, -1)).nonzero();
+  REQUIRE(same.size(0) > 0);
+  const int64_t k = same[0][0].item<int64_t>();
+  const int64_t a = order[k].item<int64_t>(), b = order[k + 1].item<int64_t>();
+  CHECK((out.point_feats[a] - out.point_feats[b]).abs().max().item<double>() > 1e-6);
+}

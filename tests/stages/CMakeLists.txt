@@ -55,6 +55,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 # --- configs: every shipped config resolves and reads strictly ---
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_configs.cc
+  test_config_chain.cc
 )
 
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})

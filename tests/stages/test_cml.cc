@@ -243,3 +243,33 @@ TEST_CASE("CML config errors name the key", "[stages][cml]") {
   CHECK_THROWS_WITH(task.build_model(), Catch::Contains("model.experts.range.init_from") &&
                                             Catch::Contains("/nonexistent/stage1.ckpt"));
 }
+
+TEST_CASE("CML / stage-1 embeddings of SPVCNN with point_branch points use the fused per-point output",
+          "[stages][cml][spvcnn]") {
+  // Issue 16 item 5: in "points" mode the per-voxel rows are the decoder's before the last point
+  // fusion; the embedding must be head_3d of the final per-point features, one row per point.
+  nlohmann::json b = limoe::test::tiny_backbone("spvcnn34-tiny");
+  const auto batch = [] {
+    CmlTask task(read_cml(limoe::test::tiny_cml_config({"voxel", "point"})));
+    return task.make_batch(plan_of({0})).scans;
+  }();
+  const auto in = limoe::backbones::BackboneInput::from_batch(batch);
+  for (const std::string mode : {"points", "voxels"}) {
+    INFO(mode);
+    b["point_branch"] = mode;
+    torch::manual_seed(3);
+    limoe::stages::EmbeddingNet net(b, 16, "x");
+    net->eval();
+    torch::NoGradGuard ng;
+    const auto rows = net->forward(in);
+    const auto out = net->backbone->forward(in);
+    if (mode == "points") {
+      CHECK(!rows.point_rows.defined());
+      REQUIRE(rows.feats.size(0) == in.points.size(0));
+      CHECK(at::allclose(rows.feats, net->head_3d->forward(out.point_feats), 1e-5, 1e-6));
+    } else {
+      REQUIRE(rows.point_rows.defined());
+      CHECK(at::allclose(rows.to_points(), net->head_3d->forward(out.point_feats), 1e-5, 1e-6));
+    }
+  }
+}

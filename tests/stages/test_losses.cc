@@ -344,3 +344,54 @@ TEST_CASE("contrastive_loss: hand values, forms, gradients", "[stages][losses][c
                          b) < 1e-7);
   }
 }
+
+// FRNet's frustum-head forms: values from tests/stages/reference/frnet_range_losses.py (PyTorch,
+// written from docs/upstream.md 2.4 / 2.5), run once with
+//   /usr/bin/python3 tests/stages/reference/frnet_range_losses.py
+// on the closed-form inputs rebuilt here: B 2, C 3, 3x4 images, 6 of 24 pixels ignored (label 3).
+TEST_CASE("FRNet range forms: CE over all pixels and unlabelled-as-class boundary = PyTorch",
+          "[stages][losses][frnet]") {
+  const int64_t b = 2, c = 3, h = 3, w = 4;
+  std::vector<double> x(static_cast<size_t>(b * c * h * w));
+  for (size_t i = 0; i < x.size(); ++i) x[i] = 2.0 * std::sin(0.7 * static_cast<double>(i + 1));
+  std::vector<int64_t> y(static_cast<size_t>(b * h * w));
+  for (size_t i = 0; i < y.size(); ++i) y[i] = static_cast<int64_t>((i * 5 + i / 4) % 4);
+  const torch::Tensor logits = dbl(x, {b, c, h, w});
+  const torch::Tensor labels = lng(y, {b, h, w});
+  REQUIRE((labels == 3).sum().item<int64_t>() == 6);
+  SECTION("CE: sum of the labelled pixels' nll over all 24 pixels (mmdet avg_non_ignore=False)") {
+    CHECK(ls::cross_entropy_over_all(logits, labels, 3).item<double>() ==
+          Approx(1.4030030941759).epsilon(1e-12));
+    CHECK(ls::cross_entropy_over_all(logits, labels, 3, dbl({0.5, 2.0, 1.5}, {3})).item<double>() ==
+          Approx(2.12752443246862).epsilon(1e-12));
+    // = the labelled mean scaled by 18 / 24: the two forms differ exactly by the ignored share.
+    CHECK(ls::cross_entropy_over_all(logits, labels, 3).item<double>() ==
+          Approx(ls::cross_entropy(logits, labels, 3).item<double>() * 18.0 / 24.0).epsilon(1e-12));
+    CHECK(ls::cross_entropy_over_all(logits, lng({3, 3}, {1, 1, 2}), 3, torch::Tensor()).item<double>() ==
+          0.0);
+  }
+  SECTION("boundary: unlabelled pixels are 'not c' in every channel, so they form boundaries") {
+    const double got = ls::boundary_loss_unlabelled_as_class(logits, labels, 3).item<double>();
+    CHECK(got == Approx(0.714074231400305).epsilon(1e-12));
+    // The masked form (ignored pixels left out) is a different number on the same input.
+    CHECK(std::abs(got - ls::boundary_loss(logits, labels, 3).item<double>()) > 1e-3);
+    // Hand case: a 1x3 row (0, 0, ignore), C 2. Class 0: 1-Y = (0,0,1) -> Y_b = (0,1,0), as if
+    // the ignored pixel were class 1; P(0) = (.9,.6,.2) as in "hand values": BF1(.4, .7, 1).
+    // Class 1: Y = 0 everywhere -> Y_b = 0, BF1 = 0, term 1.
+    const double e = 1e-7, prec = 0.4 / (0.7 + e), rec = 0.4 / (1.0 + e);
+    const double bf1 = 2.0 * prec * rec / (prec + rec + e);
+    const torch::Tensor probs = dbl({0.9, 0.6, 0.2, 0.1, 0.4, 0.8}, {1, 2, 1, 3});
+    CHECK(ls::boundary_loss_unlabelled_as_class_from_probs(probs, lng({0, 0, 2}, {1, 1, 3}), 2)
+              .item<double>() == Approx((1.0 - bf1 + 1.0) / 2.0).epsilon(1e-12));
+    CHECK_THROWS_WITH(ls::boundary_loss_unlabelled_as_class(logits, labels, 1), Contains("inside [0, 3)"));
+    CHECK_THROWS_WITH(ls::boundary_loss_unlabelled_as_class(logits, labels.clamp_max(2) + 2, 3),
+                      Contains("label 4"));
+  }
+  SECTION("gradients = central differences") {
+    CHECK(gradient_error([&](const torch::Tensor& t) { return ls::cross_entropy_over_all(t, labels, 3); },
+                         logits) < 1e-7);
+    CHECK(gradient_error(
+              [&](const torch::Tensor& t) { return ls::boundary_loss_unlabelled_as_class(t, labels, 3); },
+              logits) < 1e-6);
+  }
+}

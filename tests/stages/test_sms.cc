@@ -53,7 +53,39 @@ std::vector<int64_t> slow_majority(const at::Tensor& labels, const at::Tensor& g
   return out;
 }
 
+// Slow first-point label: per group, the label of its lowest-index point (ignore included); none -> C.
+std::vector<int64_t> slow_first_point(const at::Tensor& labels, const at::Tensor& groups, int64_t G, int64_t C) {
+  std::vector<int64_t> out(static_cast<size_t>(G), C);
+  std::vector<bool> seen(static_cast<size_t>(G), false);
+  for (int64_t i = 0; i < labels.size(0); ++i) {
+    const auto k = static_cast<size_t>(groups[i].item<int64_t>());
+    if (!seen[k]) seen[k] = true, out[k] = labels[i].item<int64_t>();
+  }
+  return out;
+}
+
 }  // namespace
+
+TEST_CASE("first_point_labels: hand example and slow loop", "[stages][sms]") {
+  // Group 0: points 0, 1, 2 with labels {2, 2, 1} -> 2 (point 0); group 1: {3 (point 3), 1} -> 3 even
+  // though a vote would tie to 1; group 2: first point unlabelled -> C; group 3: empty -> C;
+  // group 4: points 6, 7, 8 = {ignore, 0, 0} -> C although a vote says 0 (upstream indexes the labels).
+  const int64_t C = 4;
+  const at::Tensor labels = at::tensor({2, 2, 1, 3, 1, 4, 4, 0, 0}, at::kLong);
+  const at::Tensor groups = at::tensor({0, 0, 0, 1, 1, 2, 4, 4, 4}, at::kLong);
+  CHECK(at::equal(limoe::stages::first_point_labels(labels, groups, 5, C), at::tensor({2, 3, 4, 4, 4}, at::kLong)));
+  // Out of order: the lowest index wins, not the lowest group position.
+  CHECK(at::equal(limoe::stages::first_point_labels(at::tensor({1, 0, 2}, at::kLong), at::tensor({1, 0, 1}, at::kLong), 2, 3),
+                  at::tensor({0, 1}, at::kLong)));
+  torch::manual_seed(5);
+  for (int64_t n : {0, 1, 7, 500}) {
+    const at::Tensor l = at::randint(0, 6, {n}, at::kLong), g = at::randint(0, 40, {n}, at::kLong);
+    const auto got = limoe::stages::first_point_labels(l, g, 40, 5);
+    const auto want = slow_first_point(l, g, 40, 5);
+    for (int64_t i = 0; i < 40; ++i) CHECK(got[i].item<int64_t>() == want[static_cast<size_t>(i)]);
+  }
+  CHECK_THROWS_WITH(limoe::stages::first_point_labels(labels, groups, 3, C), Catch::Contains("groups outside"));
+}
 
 TEST_CASE("majority_labels and range_image_labels: hand example and slow loop", "[stages][sms]") {
   // Group 0: {2, 2, 1} -> 2; group 1: {1, 3} tie -> 1; group 2: only ignore -> C; group 3: empty -> C;
@@ -95,25 +127,31 @@ TEST_CASE("SMS: the total loss equals the sum of its parts computed separately",
 
   // Fused CE: the mixture's per-point logits.
   const double fused = L::cross_entropy(f.mix.fused, y, C).item<double>();
-  // Range: labels per pixel by a slow vote, CE + 2 Lovasz + Boundary averaged over the frustum
-  // heads, + CE on FRNet's per-point logits.
+  // Range: labels per pixel by a slow vote; per frustum head CE (over all pixels, FRNet's mmdet
+  // default), Lovasz and Boundary (unlabelled pixels as a class), SUMMED over the 4 heads as FRNet
+  // sums its auxiliary heads' loss terms; + CE on FRNet's per-point logits. The present forms'
+  // alternatives ("mean" / "labelled" / "masked") give the second set.
   const auto& r = f.outputs[0];
   REQUIRE(r.range_logits.size() == 4);
   const int64_t B = r.range_logits[0].size(0), H = r.range_logits[0].size(2), W = r.range_logits[0].size(3);
   const at::Tensor pixel = (batch.scans.batch_index * H + r.range_rows) * W + r.range_cols;
   const auto pv = slow_majority(y, pixel, B * H * W, C);
   const at::Tensor pix = at::tensor(pv, at::kLong).view({B, H, W});
-  double rce = 0, rlov = 0, rbnd = 0;
+  REQUIRE((pix == C).any().item<bool>());  // empty pixels exist, so the forms differ
+  double rce = 0, rlov = 0, rbnd = 0, rce_old = 0, rbnd_old = 0;
   for (const auto& h : r.range_logits) {
-    rce += L::cross_entropy(h, pix, C).item<double>() / 4;
-    rlov += L::lovasz_softmax(h, pix, C).item<double>() / 4;
-    rbnd += L::boundary_loss(h, pix, C).item<double>() / 4;
+    rce += L::cross_entropy_over_all(h, pix, C).item<double>();
+    rlov += L::lovasz_softmax(h, pix, C).item<double>();
+    rbnd += L::boundary_loss_unlabelled_as_class(h, pix, C).item<double>();
+    rce_old += L::cross_entropy(h, pix, C).item<double>() / 4;
+    rbnd_old += L::boundary_loss(h, pix, C).item<double>() / 4;
   }
   const double rpce = L::cross_entropy(f.point_logits[0], y, C).item<double>();
-  // Voxel: labels per voxel by a slow vote, CE + 3 Lovasz (the weight set above) on voxel logits.
+  // Voxel: the first point's label per voxel (slow loop), CE + 3 Lovasz (the weight set above).
   const auto& v = f.outputs[1];
-  const auto vv = slow_majority(y, v.point_to_voxel, v.voxel_logits.size(0), C);
-  const at::Tensor vl = at::tensor(vv, at::kLong);
+  const int64_t nv = v.voxel_logits.size(0);
+  const at::Tensor vl = at::tensor(slow_first_point(y, v.point_to_voxel, nv, C), at::kLong);
+  const at::Tensor vl_vote = at::tensor(slow_majority(y, v.point_to_voxel, nv, C), at::kLong);
   const double vce = L::cross_entropy(v.voxel_logits, vl, C).item<double>();
   const double vlov = L::lovasz_softmax(v.voxel_logits, vl, C).item<double>();
   // Point: CE on SPVCNN's per-point logits.
@@ -130,6 +168,24 @@ TEST_CASE("SMS: the total loss equals the sum of its parts computed separately",
   const double total = fused + (rce + 2 * rlov + rbnd + rpce) + (vce + 3 * vlov) + pce;
   CHECK(d.at("loss").item<double>() == Approx(total).epsilon(1e-5));
   CHECK(d.at("range").item<double>() == Approx(rce + 2 * rlov + rbnd + rpce).epsilon(1e-5));
+
+  // The earlier forms stay available as config values.
+  {
+    nlohmann::json o = j;
+    o["sms"]["loss"]["range"]["heads"] = "mean";
+    o["sms"]["loss"]["range"]["ce_average"] = "labelled";
+    o["sms"]["loss"]["range"]["boundary_unlabelled"] = "masked";
+    o["sms"]["loss"]["voxel"]["labels"] = "vote";
+    SmsTask old(read_sms(o));
+    const auto od = old.losses(f, batch.scans);
+    CHECK(od.at("range.ce").item<double>() == Approx(rce_old).epsilon(1e-5));
+    CHECK(od.at("range.lovasz").item<double>() == Approx(rlov / 4).epsilon(1e-5));
+    CHECK(od.at("range.boundary").item<double>() == Approx(rbnd_old).epsilon(1e-5));
+    CHECK(od.at("voxel.ce").item<double>() == Approx(L::cross_entropy(v.voxel_logits, vl_vote, C).item<double>()).epsilon(1e-6));
+    CHECK(std::abs(od.at("range.boundary").item<double>() - rbnd) > 1e-4);
+    o["sms"]["loss"]["range"]["heads"] = "average";
+    CHECK_THROWS_WITH(read_sms(o), Catch::Contains("heads") && Catch::Contains("\"sum\" or \"mean\""));
+  }
 
   // The literal formula (no FRHead CE): the total drops by exactly that part.
   j["sms"]["loss"]["range"]["point_ce"] = 0.0;

@@ -38,15 +38,34 @@ TEST_CASE("camera views rescale pairs to the network size", "[geometry][pairing]
   REQUIRE(view.superpixels.sizes() == at::IntArrayRef({224, 448}));
   CHECK(view.num_superpixels > 10);
   REQUIRE(at::equal(view.point_index, at::tensor({0, 1, 2}, at::kLong)));
-  // centre (400, 200) -> (224, 112); 2 m left at 10 m: u = 400 - 80 = 320 -> 179.2 -> 179
+  // Upstream's rule (LiMoE / SLidR): round(round(u) * 448 / 800), clamped. centre (400, 200) ->
+  // (224, 112); 2 m left at 10 m: u = 400 - 80 = 320 -> 179.2 -> 179
   CHECK(view.cols[0].item<int64_t>() == 224);
   CHECK(view.rows[0].item<int64_t>() == 112);
   CHECK(view.cols[1].item<int64_t>() == 179);
-  CHECK(view.rows[2].item<int64_t>() == 89);   // 1 m up at 10 m: v = 160 -> 160 * 224 / 400 = 89.6
+  CHECK(view.rows[2].item<int64_t>() == 90);   // 1 m up at 10 m: v = 160 -> 160 * 224 / 400 = 89.6 -> 90
   // the class under each pair: point 1 (u = 320 < 400) is on the left half
   CHECK(view.class_mask[view.rows[1]][view.cols[1]].item<int64_t>() == 1);
   // normalised image: red channel on the left = (200/255 - 0.485) / 0.229
   CHECK(view.image[0][10][10].item<float>() == Approx((200.0f / 255.0f - 0.485f) / 0.229f).epsilon(1e-4));
+}
+
+TEST_CASE("camera pairs: upstream margins (0 < u < W - 1) and rounding against the floor rule", "[geometry][pairing]") {
+  auto scan = scan_with_camera();
+  // Point 4 at depth 10, y = 9.984375 (float-exact): u = 400 - 399.375 = 0.625, inside upstream's
+  // u > 0, outside the devkit's u > 1. Point 5: u = 400 + 399.375 = 799.375 > W - 1 = 799, out in both.
+  scan.points = at::cat({scan.points, at::tensor({10.0f, 9.984375f, 0.0f, 0.0f, 10.0f, -9.984375f, 0.0f, 0.0f}).reshape({2, 4})});
+  limoe::geometry::PairingOptions o;
+  o.compute_superpixels = false;
+  const auto up = limoe::geometry::make_camera_view(scan, scan.cameras[0], o);
+  REQUIRE(at::equal(up.point_index, at::tensor({0, 1, 2, 4}, at::kLong)));
+  CHECK(up.cols[3].item<int64_t>() == 1);  // round(0.625) = 1 -> 1 * 0.56 = 0.56 -> 1
+  CHECK(up.rows[3].item<int64_t>() == 112);
+  o.upstream_pixels = false;
+  const auto fl = limoe::geometry::make_camera_view(scan, scan.cameras[0], o);
+  REQUIRE(at::equal(fl.point_index, at::tensor({0, 1, 2}, at::kLong)));
+  CHECK(fl.rows[2].item<int64_t>() == 89);  // floor(89.6)
+  CHECK(fl.cols[1].item<int64_t>() == 179);
 }
 
 TEST_CASE("flipping a camera view mirrors image, segments, mask and pairs together", "[geometry][pairing]") {
