@@ -100,6 +100,7 @@ NuScenesFrame NuScenesDataset::frame(size_t i) const {
     Camera c;
     c.name = cam;
     c.image_path = (root / sd.filename).string();
+    c.token = sd.token;
     c.width = sd.width;
     c.height = sd.height;
     c.intrinsics = *tables_.calibrated_sensor(sd.calibrated_sensor_token).camera_intrinsic;

@@ -16,6 +16,8 @@ namespace limoe::data {
 struct Camera {
   std::string name;             // e.g. "CAM_FRONT" or "image_2"
   std::string image_path;       // file the image was read from ("" when generated in memory)
+  std::string token;            // nuScenes camera sample_data token ("" for other layouts): names
+                                // SLidR's / LiMoE's precomputed superpixel PNG of this image
   at::Tensor image;             // [H, W, 3] uint8 RGB (may be undefined when not loaded)
   at::Tensor class_mask;        // [H, W] int64 train ids (synthetic world only; else undefined)
   int64_t width = 0;

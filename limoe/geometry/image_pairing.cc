@@ -3,8 +3,10 @@
 
 #include <ATen/ATen.h>
 
+#include <filesystem>
 #include <stdexcept>
 
+#include "limoe/data/image_io.h"
 #include "limoe/geometry/camera_projection.h"
 #include "limoe/geometry/slic_full_resolution.h"
 
@@ -20,7 +22,17 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
   // Resize: bilinear for the image (align_corners false, as cv2/PIL resize), nearest for masks.
   at::Tensor chw = camera.image.permute({2, 0, 1}).unsqueeze(0).to(at::kFloat);
   at::Tensor resized = at::upsample_bilinear2d(chw, {o.height, o.width}, false);
-  if (o.compute_superpixels && o.superpixels.full_resolution) {
+  if (o.compute_superpixels && !o.superpixels.precomputed_dir.empty()) {
+    if (camera.token.empty())
+      throw std::runtime_error(scan.source + ": camera " + camera.name +
+                               " has no sample_data token; precomputed superpixels are named by it (nuScenes only)");
+    const std::string path = (std::filesystem::path(o.superpixels.precomputed_dir) / (camera.token + ".png")).string();
+    const at::Tensor ids = data::read_mask_png(path);
+    if (ids.size(0) != H || ids.size(1) != W)
+      throw std::runtime_error(path + ": superpixels are " + std::to_string(ids.size(1)) + "x" + std::to_string(ids.size(0)) +
+                               ", the camera image " + std::to_string(W) + "x" + std::to_string(H));
+    view.superpixels = resize_segments_nearest(ids, o.height, o.width);
+  } else if (o.compute_superpixels && o.superpixels.full_resolution) {
     FullResolutionSlicOptions f;
     f.num_segments = o.superpixels.num_segments;
     f.compactness = o.superpixels.compactness;

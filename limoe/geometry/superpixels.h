@@ -18,6 +18,10 @@ struct SuperpixelOptions {
   // then resized nearest to the network size (image_pairing.h).
   bool full_resolution = false;
   double compactness = 6.0;  // full_resolution only: skimage's compactness on CIE-Lab
+  // Non-empty: no SLIC at all; read upstream's precomputed segments "<dir>/<camera token>.png"
+  // (the files the SLidR and LiMoE data docs distribute: one 8- or 16-bit id image per camera
+  // sample_data token at the camera's full size), resized nearest to the network size.
+  std::string precomputed_dir;
 };
 
 // image: [H, W, 3] uint8 RGB. Returns [H, W] int64 segment ids 0..S-1, consecutive, numbered in

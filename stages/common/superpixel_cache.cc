@@ -37,7 +37,9 @@ at::Tensor to_int16(const at::Tensor& ids, int64_t h, int64_t w, const std::stri
 SuperpixelCache::SuperpixelCache(std::string folder, geometry::SuperpixelOptions o, int64_t height, int64_t width)
     : folder_(std::move(folder)), height_(height), width_(width) {
   std::ostringstream tag;
-  if (o.full_resolution)
+  if (!o.precomputed_dir.empty())
+    tag << "precomputed_" << height << "x" << width;  // one source of segments per cache folder
+  else if (o.full_resolution)
     tag << "slicfull" << o.num_segments << "_c" << o.compactness << "_s" << o.blur_sigma << "_i" << o.iterations << "_"
         << height << "x" << width;
   else

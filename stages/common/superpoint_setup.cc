@@ -17,6 +17,7 @@ geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj) {
     obj.fail("method", "expected \"resized\" or \"full_resolution\", got \"" + method + "\"");
   o.full_resolution = method == "full_resolution";
   o.compactness = obj.get<double>("compactness", o.compactness);
+  o.precomputed_dir = obj.get<std::string>("precomputed_dir", o.precomputed_dir);
   if (!(o.compactness > 0)) obj.fail("compactness", "must be > 0");
   if (o.num_segments < 1) obj.fail("num_segments", "must be >= 1");
   if (!(o.ruler > 0)) obj.fail("ruler", "must be > 0");

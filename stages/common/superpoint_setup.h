@@ -18,7 +18,7 @@ namespace limoe::stages {
 
 // {"num_segments" (>= 1), "ruler" (> 0), "blur_sigma" (>= 0), "iterations" (>= 1),
 //  "min_element_percent" (>= 0), "method" ("resized" | "full_resolution"), "compactness" (> 0,
-//  full_resolution only)}; unknown keys are errors.
+//  full_resolution only), "precomputed_dir" (upstream's PNGs; no SLIC)}; unknown keys are errors.
 geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj);
 
 // From the stage's section ("pretrain" or "cml"), in this order: "temperature" (> 0), "loss_form"

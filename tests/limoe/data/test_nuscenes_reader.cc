@@ -252,6 +252,7 @@ TEST_CASE("a written nuScenes layout reads lidarseg, masks and the moving-ego ch
     CHECK((*s.ego_pose)[3] == Approx(10.0 + 5.0 * i));
     REQUIRE(s.cameras.size() == 1);
     const auto& c = s.cameras[0];
+    CHECK(c.token == "sd_cam" + std::to_string(i));  // the camera's sample_data token
     CHECK(at::equal(c.image[3][3], at::tensor({200 + static_cast<int>(i), 0, 7}, at::kByte)));
     CHECK(c.class_mask[0][0].item<int64_t>() == 3);
     CHECK(c.class_mask[63][127].item<int64_t>() == 10);

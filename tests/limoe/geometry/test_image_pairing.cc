@@ -1,7 +1,9 @@
 // Stage-1 camera views: pairs land on the right resized pixels; flipping keeps them consistent.
 #include <ATen/ATen.h>
 
+#include "limoe/data/image_io.h"
 #include "limoe/geometry/image_pairing.h"
+#include "tests/support/fixtures.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -87,4 +89,32 @@ TEST_CASE("camera views need an image", "[geometry][pairing][errors]") {
   scan.cameras[0].image = at::Tensor();
   CHECK_THROWS_WITH(limoe::geometry::make_camera_view(scan, scan.cameras[0], {}),
                     Catch::Contains("test-scan") && Catch::Contains("no image"));
+}
+
+TEST_CASE("precomputed upstream superpixels: <dir>/<camera token>.png, resized nearest", "[geometry][pairing]") {
+  auto scan = scan_with_camera();
+  const auto dir = limoe::test::scratch_dir("precomputed_superpixels");
+  // 800x400 ids: 200-pixel squares numbered 10 + x / 200 + 4 * (y / 200) (upstream's ids need not
+  // start at 0).
+  const at::Tensor xs = at::arange(800, at::kLong).div(200, "floor").view({1, 800});
+  const at::Tensor ys = at::arange(400, at::kLong).div(200, "floor").view({400, 1});
+  limoe::data::write_mask_png((dir / "tok_front.png").string(), 10 + xs + 4 * ys);
+  scan.cameras[0].token = "tok_front";
+  limoe::geometry::PairingOptions o;
+  o.superpixels.precomputed_dir = dir.string();
+  const auto view = limoe::geometry::make_camera_view(scan, scan.cameras[0], o);
+  // Nearest: src = floor(dst * 800 / 448) and floor(dst * 400 / 224); the first row meets squares
+  // 10..13 (ids 0..3), rows from 112 on squares 14..17 (4..7).
+  REQUIRE(view.superpixels.sizes() == at::IntArrayRef({224, 448}));
+  CHECK(view.num_superpixels == 8);
+  CHECK(view.superpixels[0][0].item<int64_t>() == 0);
+  CHECK(view.superpixels[0][447].item<int64_t>() == 3);
+  CHECK(view.superpixels[223][0].item<int64_t>() == 4);
+  CHECK(view.superpixels[111][111].item<int64_t>() == 0);  // src (198, 198): square 10
+  CHECK(view.superpixels[112][112].item<int64_t>() == 5);  // src (200, 200): square 15
+  // Errors name the problem and the file.
+  scan.cameras[0].token = "missing";
+  CHECK_THROWS_WITH(limoe::geometry::make_camera_view(scan, scan.cameras[0], o), Catch::Contains("missing.png"));
+  scan.cameras[0].token = "";
+  CHECK_THROWS_WITH(limoe::geometry::make_camera_view(scan, scan.cameras[0], o), Catch::Contains("no sample_data token"));
 }
