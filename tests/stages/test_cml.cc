@@ -251,7 +251,7 @@ TEST_CASE("CML / stage-1 embeddings of SPVCNN with point_branch points use the f
   nlohmann::json b = limoe::test::tiny_backbone("spvcnn34-tiny");
   const auto batch = [] {
     CmlTask task(read_cml(limoe::test::tiny_cml_config({"voxel", "point"})));
-    return task.make_batch(plan_of({0})).scans;
+    return task.make_batch(cml_plan({0})).scans;
   }();
   const auto in = limoe::backbones::BackboneInput::from_batch(batch);
   for (const std::string mode : {"points", "voxels"}) {
