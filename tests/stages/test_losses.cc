@@ -366,8 +366,10 @@ TEST_CASE("FRNet range forms: CE over all pixels and unlabelled-as-class boundar
     // = the labelled mean scaled by 18 / 24: the two forms differ exactly by the ignored share.
     CHECK(ls::cross_entropy_over_all(logits, labels, 3).item<double>() ==
           Approx(ls::cross_entropy(logits, labels, 3).item<double>() * 18.0 / 24.0).epsilon(1e-12));
-    CHECK(ls::cross_entropy_over_all(logits, lng({3, 3}, {1, 1, 2}), 3, torch::Tensor()).item<double>() ==
-          0.0);
+    // Every pixel ignored: nothing labelled contributes, the loss is exactly 0 (not NaN).
+    CHECK(ls::cross_entropy_over_all(dbl({0.1, 0.2, 0.3, 0.4, 0.5, 0.6}, {1, 3, 1, 2}), lng({3, 3}, {1, 1, 2}), 3,
+                                     torch::Tensor())
+              .item<double>() == 0.0);
   }
   SECTION("boundary: unlabelled pixels are 'not c' in every channel, so they form boundaries") {
     const double got = ls::boundary_loss_unlabelled_as_class(logits, labels, 3).item<double>();
