@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "limoe/data/fraction_splits.h"
+#include "limoe/data/nuscenes_splits.h"
 #include "limoe/data/splits.h"
 
 namespace limoe::stages {
@@ -25,7 +27,14 @@ DataSourceConfig DataSourceConfig::read(config::ConfigObject obj) {
   s.load_labels = obj.get<bool>("load_labels", s.load_labels);
   if (s.layout != "auto" && s.layout != "kitti" && s.layout != "nuscenes")
     obj.fail("layout", "must be auto, kitti or nuscenes, got '" + s.layout + "'");
+  c.split = obj.get<std::string>("split", c.split);
   c.split_file = obj.get<std::string>("split_file", c.split_file);
+  if (!c.split.empty() && !c.split_file.empty())
+    obj.fail("split", "and split_file exclude each other (give the built-in split name or a file of ids)");
+  if (!c.split.empty() && c.split != "all" && data::kitti_split_sequences(c.split).empty() &&
+      !data::is_nuscenes_split_name(c.split))
+    obj.fail("split", "'" + c.split + "' is none of all, train, val, test, mini_train, mini_val, slidr_mini_train, "
+                      "slidr_mini_val");
   c.percent = obj.get<double>("percent", c.percent);
   c.max_scans = obj.get<int64_t>("max_scans", c.max_scans);
   if (!(c.percent > 0 && c.percent <= 100)) obj.fail("percent", "must be in (0, 100]");
@@ -50,13 +59,25 @@ DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::
   std::unordered_map<std::string, size_t> row_of;
   for (size_t i = 0; i < all.size(); ++i) row_of.emplace(all[i], i);
   std::vector<std::string> ids = all;
-  if (!cfg_.split_file.empty()) {
+  const std::string where = (cfg_.source.empty() ? std::string() : cfg_.source + ": ") + cfg_.key_path;
+  bool percent_applied = false;
+  if (!cfg_.split.empty()) {
+    try {
+      ids = data::label_fraction(cfg_.spec, cfg_.split, cfg_.percent).ids;
+    } catch (const std::exception& e) {
+      throw std::runtime_error(where + ".split (" + cfg_.split + "): " + e.what());
+    }
+    percent_applied = true;
+    for (const auto& id : ids)
+      if (!row_of.count(id))
+        throw std::runtime_error(where + ".split (" + cfg_.split + "): scan '" + id + "' of the split is not among " +
+                                 "the dataset's scans at " + cfg_.spec.root + " (check .sequences / .version)");
+  } else if (!cfg_.split_file.empty()) {
     ids = data::read_split_file(cfg_.split_file);
     for (const auto& id : ids)
       if (!row_of.count(id))
         throw std::runtime_error(cfg_.split_file + ": scan '" + id + "' is not in the dataset at " + cfg_.spec.root);
   }
-  const std::string where = (cfg_.source.empty() ? std::string() : cfg_.source + ": ") + cfg_.key_path;
   if (all.empty()) {
     std::string seqs;
     for (const auto& q : cfg_.spec.sequences) seqs += (seqs.empty() ? "" : " ") + q;
@@ -68,7 +89,7 @@ DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::
     throw std::runtime_error(where + ".split_file: " + cfg_.split_file + " lists no scan (the dataset holds " +
                              std::to_string(all.size()) + ")");
   const size_t listed = ids.size();
-  if (cfg_.percent < 100.0) ids = data::uniform_split(ids, cfg_.percent);
+  if (cfg_.percent < 100.0 && !percent_applied) ids = data::uniform_split(ids, cfg_.percent);
   if (ids.empty())
     throw std::runtime_error(where + ".percent: " + std::to_string(cfg_.percent) + " % of " + std::to_string(listed) +
                              " scans selects no scan; allowed: (0, 100]");

@@ -16,10 +16,15 @@ namespace limoe::stages {
 
 // {"root", "layout", "label_map", "sequences", "label_dir", "version", "cameras", "load_images",
 //  "load_labels"}: the DatasetSpec fields one to one; then the subset, applied in this order:
-//  "split_file": ids to keep (limoe/data/splits.h), "percent": every k-th scan (uniform_split,
-//  100 = all), "max_scans": the first n of what is left (0 = all).
+//  "split": a built-in split by name (SemanticKITTI train / val / test sequences, the nuScenes
+//  scene splits of limoe/data/nuscenes_splits.h, or "all"), with "percent" drawn as SLidR draws
+//  it (limoe/data/fraction_splits.h: every k-th scene on nuScenes); or "split_file": ids to keep
+//  (limoe/data/splits.h) with "percent": every k-th listed scan (uniform_split); without either,
+//  "percent" takes every k-th scan of the dataset (100 = all). Then "max_scans": the first n of
+//  what is left (0 = all). "split" and "split_file" exclude each other.
 struct DataSourceConfig {
   data::DatasetSpec spec;
+  std::string split;
   std::string split_file;
   double percent = 100.0;
   int64_t max_scans = 0;

@@ -61,6 +61,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_configs.cc
   test_config_chain.cc
+  test_data_source.cc
 )
 
 limoe_add_test_binary(stages_tests ${LIMOE_STAGES_TEST_SOURCES})
