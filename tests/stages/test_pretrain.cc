@@ -15,6 +15,7 @@
 #include "limoe/config/config.h"
 #include "limoe/data/image_io.h"
 #include "limoe/data/nuscenes_reader.h"
+#include "limoe/geometry/image_pairing.h"
 #include "stages/engine/checkpoint.h"
 #include "stages/pretrain/pretrain_task.h"
 #include "stages/common/superpixel_pooling.h"
@@ -267,14 +268,43 @@ TEST_CASE("stage 1: one step on the real nuScenes keyframe (6 cameras, calibrati
   REQUIRE(scan.cameras.size() == 6);
   REQUIRE(scan.cameras[0].width == 1600);
 
-  limoe::geometry::PairingOptions pairing;  // 224 x 448, depth > 1 m, SLIC 150
+  // The upstream rule (LiMoE / SLidR: depth > 1 m, 0 < u < W - 1, 0 < v < H - 1), counted here
+  // from the calibration with plain tensor algebra.
+  std::map<std::string, int64_t> upstream_pairs;
+  {
+    const at::Tensor xyz1 = at::cat({scan.points.slice(1, 0, 3).to(at::kDouble),
+                                     at::ones({scan.num_points(), 1}, at::kDouble)}, 1);
+    for (const auto& cam : scan.cameras) {
+      const at::Tensor l2c = at::tensor(std::vector<double>(cam.lidar_to_cam.begin(), cam.lidar_to_cam.end()),
+                                        at::kDouble).view({4, 4});
+      const at::Tensor k = at::tensor(std::vector<double>(cam.intrinsics.begin(), cam.intrinsics.end()),
+                                      at::kDouble).view({3, 3});
+      const at::Tensor pc = xyz1.matmul(l2c.t()).slice(1, 0, 3);
+      const at::Tensor uvw = pc.matmul(k.t());
+      const at::Tensor z = pc.select(1, 2), u = uvw.select(1, 0) / uvw.select(1, 2), v = uvw.select(1, 1) / uvw.select(1, 2);
+      const at::Tensor keep = (z > 1.0) & (u > 0) & (u < cam.width - 1) & (v > 0) & (v < cam.height - 1);
+      upstream_pairs[cam.name] = keep.sum().item<int64_t>();
+    }
+  }
+  limoe::geometry::PairingOptions pairing;  // 224 x 448, depth > 1 m, SLIC 150, upstream margins
   limoe::stages::SuperpixelCache cache("", pairing.superpixels, pairing.height, pairing.width);
+  {
+    // The earlier rule (1-px margin) gives the fixture manifest's counts.
+    limoe::geometry::PairingOptions devkit = pairing;
+    devkit.upstream_pixels = false;
+    devkit.compute_superpixels = false;
+    for (const auto& cam : scan.cameras) {
+      const auto view = limoe::geometry::make_camera_view(scan, cam, devkit);
+      CHECK(view.point_index.size(0) == manifest_pairs.at(cam.name));
+    }
+  }
   limoe::stages::Rng rng(11);
   auto item = limoe::stages::make_pretrain_item(scan, pairing, 0.5, limoe::stages::AugmentConfig{}, cache, rng);
   REQUIRE(item.views.size() == 6);
   int64_t total_pairs = 0;
   for (size_t v = 0; v < 6; ++v) {
-    CHECK(item.views[v].point_index.size(0) == manifest_pairs.at(scan.cameras[v].name));
+    CHECK(item.views[v].point_index.size(0) == upstream_pairs.at(scan.cameras[v].name));
+    CHECK(upstream_pairs.at(scan.cameras[v].name) >= manifest_pairs.at(scan.cameras[v].name));
     CHECK(item.views[v].image.sizes() == at::IntArrayRef({3, 224, 448}));
     CHECK(item.views[v].num_superpixels > 50);
     CHECK(item.views[v].num_superpixels < 400);
