@@ -44,6 +44,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/scan_file.cc
   data/rigid_transform.cc
   data/ring_recovery.cc
+  data/sweeps.cc
 )
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/label_maps DESTINATION share/limoe/configs
   FILES_MATCHING PATTERN "*.json")

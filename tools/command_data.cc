@@ -150,6 +150,10 @@ void run_generate(const GenerateArgs& a) {
   o.image_width = a.image_width;
   o.image_height = a.image_height;
   if (a.azimuth_steps > 0) o.azimuth_steps = a.azimuth_steps;
+  o.sweeps_per_scan = a.sweeps;
+  o.scans_per_scene = a.scans_per_scene;
+  if (a.sweeps > 0 && a.layout != "nuscenes")
+    throw std::invalid_argument("generate: --sweeps needs --layout nuscenes (the kitti layout's scans are its sweeps)");
   io::Progress progress("generate " + a.preset, a.scans);
   auto report = [&](int64_t done, int64_t) { progress.update(done); };
   if (a.layout == "kitti") {
@@ -162,7 +166,8 @@ void run_generate(const GenerateArgs& a) {
   progress.finish();
   nlohmann::json manifest = {{"generator", "limoe_train generate"}, {"label_map", "synthetic"}, {"preset", a.preset},
                              {"layout", a.layout}, {"scans", a.scans}, {"seed", a.seed}, {"cameras", a.cameras},
-                             {"image_width", a.image_width}, {"image_height", a.image_height}};
+                             {"image_width", a.image_width}, {"image_height", a.image_height},
+                             {"sweeps", a.sweeps}, {"scans_per_scene", a.scans_per_scene}};
   nlohmann::json contents = nlohmann::json::array();
   for (const auto& n : entries_of(a.out))
     if (!before.count(n) && n != data::kDatasetManifest) contents.push_back(n);
@@ -237,6 +242,10 @@ void register_data_commands(CLI::App& app, GlobalOptions& global) {
   g->add_option("--image-height", gen->image_height, "Camera image height")->capture_default_str()->check(CLI::Range(16, 8192));
   g->add_option("--azimuth-steps", gen->azimuth_steps, "LiDAR firings per turn (0 = the preset's: 1084 / 2048)")
       ->capture_default_str()->check(CLI::Range(0, 100000));
+  g->add_option("--sweeps", gen->sweeps, "LiDAR-only sweeps before each key frame (nuscenes layout, 20 Hz)")
+      ->capture_default_str()->check(CLI::Range(0, 9));
+  g->add_option("--scans-per-scene", gen->scans_per_scene, "Consecutive scans of one street (a scene / drive)")
+      ->capture_default_str()->check(CLI::Range(1, 100000));
   g->add_option("--sequence", gen->sequence, "Sequence folder name (kitti layout)")->capture_default_str();
   g->callback([gen, &global] { global.action = [gen] { run_generate(*gen); }; });
 

@@ -17,6 +17,8 @@ struct GenerateArgs {
   int cameras = 1;
   int image_width = 448, image_height = 224;
   int azimuth_steps = 0;  // LiDAR firings per turn; 0 = the preset's
+  int sweeps = 0;         // LiDAR-only sweeps before each key frame (nuscenes layout)
+  int scans_per_scene = 10;
   std::string sequence = "00";
   bool force = false;  // write into a non-empty folder that is not an earlier generate output
 };

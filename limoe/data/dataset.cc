@@ -24,6 +24,8 @@ class KittiAdapter : public Dataset {
   Scan get(size_t i) const override { return ds_.get(i); }
   const LabelMap& label_map() const override { return ds_.label_map(); }
   std::string layout() const override { return "kitti"; }
+  std::optional<size_t> neighbour(size_t i, int64_t step) const override { return ds_.neighbour(i, step); }
+  MultiSweep sweeps(size_t i, int64_t count) const override { return ds_.sweeps(i, count); }
 
  private:
   KittiDataset ds_;
@@ -37,6 +39,8 @@ class NuScenesAdapter : public Dataset {
   Scan get(size_t i) const override { return ds_.get(i); }
   const LabelMap& label_map() const override { return ds_.label_map(); }
   std::string layout() const override { return "nuscenes"; }
+  std::optional<size_t> neighbour(size_t i, int64_t step) const override { return ds_.neighbour(i, step); }
+  MultiSweep sweeps(size_t i, int64_t count) const override { return ds_.sweeps(i, count); }
 
  private:
   NuScenesDataset ds_;
@@ -60,6 +64,14 @@ nlohmann::json read_manifest(const fs::path& root) {
 }
 
 }  // namespace
+
+std::optional<size_t> Dataset::neighbour(size_t, int64_t) const { return std::nullopt; }
+
+MultiSweep Dataset::sweeps(size_t i, int64_t count) const {
+  if (count < 0) throw std::invalid_argument("Dataset::sweeps: count must be >= 0, got " + std::to_string(count));
+  const Scan s = get(i);
+  return merge_sweeps(s.points, s.source, {});
+}
 
 std::vector<std::string> Dataset::ids() const {
   std::vector<std::string> out;

@@ -2,12 +2,15 @@
 // opening a dataset folder by detecting its layout. Not for: format details (the readers).
 #pragma once
 
+#include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "limoe/data/label_map.h"
 #include "limoe/data/scan.h"
+#include "limoe/data/sweeps.h"
 
 namespace limoe::data {
 
@@ -19,6 +22,15 @@ class Dataset {
   virtual Scan get(size_t i) const = 0;
   virtual const LabelMap& label_map() const = 0;
   virtual std::string layout() const = 0;  // "kitti" or "nuscenes"
+
+  // Temporal access (docs/architecture.md §12). The index of the scan `step` frames after scan i
+  // in the same sequence or scene (negative: before); nullopt past either end, or when the layout
+  // knows no order.
+  virtual std::optional<size_t> neighbour(size_t i, int64_t step) const;
+  // Scan i's points with up to `count` earlier sweeps merged into its LiDAR frame (ego motion
+  // compensated, per-point time lag). Fewer are merged when fewer exist (sweeps_used says how
+  // many); this default merges none. Throws naming the file for a missing sweep or pose file.
+  virtual MultiSweep sweeps(size_t i, int64_t count) const;
   std::vector<std::string> ids() const;
 };
 

@@ -3,12 +3,16 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "limoe/data/kitti_calib.h"
 #include "limoe/data/label_map.h"
+#include "limoe/data/rigid_transform.h"
 #include "limoe/data/scan.h"
+#include "limoe/data/sweeps.h"
 
 namespace limoe::data {
 
@@ -41,18 +45,39 @@ class KittiDataset {
   const KittiOptions& options() const { return options_; }
   const KittiCalib& calibration(const std::string& sequence) const;
 
+  // The scan `step` places after scan i in the same sequence (scans sorted by file name), or
+  // nullopt past the sequence's ends.
+  std::optional<size_t> neighbour(size_t i, int64_t step) const;
+  // Scan i's points and up to `count` earlier scans of its sequence, each moved into scan i's
+  // LiDAR frame by the sequence's poses (poses.txt: cam0 of frame k -> cam0 of frame 0, 3x4 a
+  // line; the LiDAR pose is inv(Tr)·P_k·Tr with calib.txt's Tr), time lag from times.txt (seconds
+  // a line) or 0.1 s per frame without it. count > 0 on a sequence without poses.txt throws
+  // naming the missing file.
+  MultiSweep sweeps(size_t i, int64_t count) const;
+  // LiDAR -> world (frame 0's LiDAR) pose of scan i, when its sequence has poses.txt.
+  std::optional<Mat4> lidar_pose(size_t i) const;
+
  private:
   struct Item {
     std::string sequence;
     std::string stem;  // "000123"
     std::string bin_path;
   };
+  // poses.txt / times.txt of one sequence (empty when the file is absent).
+  struct Motion {
+    std::string poses_path;          // where poses.txt is (or would be)
+    std::vector<Mat4> lidar_poses;   // by frame number (the scan's stem)
+    std::vector<double> times;       // seconds, by frame number
+  };
+  double frame_time(const Motion& m, size_t frame) const;
   const Item& item(size_t i) const;
 
   KittiOptions options_;
   LabelMap label_map_;
   std::vector<Item> items_;
   std::vector<std::pair<std::string, KittiCalib>> calibs_;  // per sequence, when cameras are used
+  std::vector<std::pair<std::string, Motion>> motions_;     // per sequence
+  const Motion& motion(const std::string& sequence) const;
 };
 
 // Points only ([N, 4] float32 x, y, z, remission), for inspecting a single .bin file.

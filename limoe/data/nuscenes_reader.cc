@@ -3,8 +3,10 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <stdexcept>
 
 #include "limoe/data/camera_files.h"
@@ -67,6 +69,51 @@ NuScenesDataset::NuScenesDataset(NuScenesOptions options) : options_(std::move(o
     lidarseg_expected_ = lidarseg_expected_ || tables_.lidarseg_for(lidar.token) != nullptr;
   }
   if (sample_tokens_.empty()) throw std::runtime_error(tables_.dir() + "/sample.json: no samples");
+  // Consecutive key frames: the samples of one scene by timestamp (what sample.prev/next link).
+  std::map<std::string, size_t> scene_row;
+  scene_of_.resize(sample_tokens_.size());
+  for (size_t i = 0; i < sample_tokens_.size(); ++i) {
+    const auto [it, added] = scene_row.emplace(tables_.sample(sample_tokens_[i]).scene_token, scene_samples_.size());
+    if (added) scene_samples_.emplace_back();
+    scene_of_[i] = it->second;
+    scene_samples_[it->second].push_back(i);
+  }
+  scene_order_.resize(sample_tokens_.size());
+  for (auto& members : scene_samples_) {
+    std::stable_sort(members.begin(), members.end(), [&](size_t a, size_t b) {
+      return tables_.sample(sample_tokens_[a]).timestamp < tables_.sample(sample_tokens_[b]).timestamp;
+    });
+    for (size_t k = 0; k < members.size(); ++k) scene_order_[members[k]] = k;
+  }
+}
+
+std::optional<size_t> NuScenesDataset::neighbour(size_t i, int64_t step) const {
+  id(i);  // range check with the dataset's message
+  const auto& members = scene_samples_[scene_of_[i]];
+  const int64_t at = static_cast<int64_t>(scene_order_[i]) + step;
+  if (at < 0 || at >= static_cast<int64_t>(members.size())) return std::nullopt;
+  return members[static_cast<size_t>(at)];
+}
+
+MultiSweep NuScenesDataset::sweeps(size_t i, int64_t count) const {
+  if (count < 0) throw std::invalid_argument("nuScenes sweeps: count must be >= 0, got " + std::to_string(count));
+  const NuScenesFrame f = frame(i);
+  const Scan key = read_nuscenes_pcd_bin(f.lidar_path);
+  const NuSampleData* sd = &tables_.sample_data(f.lidar_token);
+  std::vector<SweepPart> parts;
+  const fs::path root(options_.root);
+  while (static_cast<int64_t>(parts.size()) < count && !sd->prev.empty()) {
+    sd = &tables_.sample_data(sd->prev);
+    SweepPart part;
+    part.source = (root / sd->filename).string();
+    require_file(part.source, "nuScenes LiDAR sweep (sample_data " + sd->token + ")");
+    part.points = read_nuscenes_pcd_bin(part.source).points;
+    part.sweep_to_key = sweep_to_key_transform(f.lidar_to_ego, f.ego_to_global, tables_.sensor_to_ego(*sd),
+                                               tables_.ego_to_global(*sd));
+    part.time_lag = (f.timestamp - sd->timestamp) * 1e-6;
+    parts.push_back(std::move(part));
+  }
+  return merge_sweeps(key.points, f.lidar_path, parts);
 }
 
 std::string NuScenesDataset::id(size_t i) const {

@@ -1,15 +1,18 @@
 // nuScenes-layout datasets (v1.0 tables, LIDAR_TOP .pcd.bin, lidarseg, six cameras) into Scans.
-// Not for: table parsing details (nuscenes_tables.h), sweeps/multi-frame aggregation or boxes.
+// Not for: table parsing details (nuscenes_tables.h), the merging maths of sweeps (sweeps.h) or boxes.
 #pragma once
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "limoe/data/label_map.h"
 #include "limoe/data/nuscenes_tables.h"
 #include "limoe/data/scan.h"
+#include "limoe/data/sweeps.h"
 
 namespace limoe::data {
 
@@ -48,6 +51,17 @@ class NuScenesDataset {
   // Points [N, 4] (x, y, z, intensity), ring from column 5, labels (lidarseg), cameras, ego pose.
   Scan get(size_t i) const;
   const LabelMap& label_map() const { return label_map_; }
+
+  // The key frame `step` samples after sample i in the same scene (scene_token; ordered by
+  // timestamp), or nullopt past the scene's ends.
+  std::optional<size_t> neighbour(size_t i, int64_t step) const;
+  // Sample i's LiDAR points and up to `count` earlier LiDAR records of its chain (sample_data
+  // "prev" links: the non-key-frame sweeps, then earlier key frames), each ego-motion compensated
+  // into the key frame's LiDAR frame through calibrated_sensor and ego_pose (docs/formats.md 2.6),
+  // with the time lag in seconds. The chain ends at the scene's start: then fewer are merged.
+  // A sweep file that is missing or broken throws naming the file.
+  MultiSweep sweeps(size_t i, int64_t count) const;
+
   const NuScenesTables& tables() const { return tables_; }
   const NuScenesOptions& options() const { return options_; }
 
@@ -56,6 +70,9 @@ class NuScenesDataset {
   LabelMap label_map_;
   NuScenesTables tables_;
   std::vector<std::string> sample_tokens_;
+  std::vector<size_t> scene_order_;       // sample index -> position in its scene
+  std::vector<std::vector<size_t>> scene_samples_;  // per scene: sample indices by timestamp
+  std::vector<size_t> scene_of_;          // sample index -> scene_samples_ row
   bool lidarseg_expected_ = false;  // some key frame has lidarseg, so every one must
 };
 

@@ -212,6 +212,8 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
       const json& kf = field(rec, "is_key_frame", w);
       if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
       d.is_key_frame = kf.get<bool>();
+      if (rec.contains("prev")) d.prev = get_string(rec, "prev", w);
+      if (rec.contains("next")) d.next = get_string(rec, "next", w);
       if (!t.sample_index_.count(d.sample_token)) fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
       if (!t.ego_pose_index_.count(d.ego_pose_token)) fail(w, "ego_pose_token '" + d.ego_pose_token + "' not found in " + f_ep);
       if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
@@ -219,6 +221,13 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
       t.sample_data_.push_back(std::move(d));
     });
     index_tokens(t.sample_data_, t.sample_data_index_, f_sd);
+    // The sweep chain is walked through prev links later; a dangling one fails here, by record.
+    for (size_t i = 0; i < t.sample_data_.size(); ++i) {
+      const NuSampleData& d = t.sample_data_[i];
+      for (const std::string* link : {&d.prev, &d.next})
+        if (!link->empty() && !t.sample_data_index_.count(*link))
+          fail({f_sd, i, d.token}, "prev/next '" + *link + "' not found in " + f_sd);
+    }
     for (size_t i = 0; i < t.sample_data_.size(); ++i) {
       const NuSampleData& d = t.sample_data_[i];
       if (!d.is_key_frame) continue;

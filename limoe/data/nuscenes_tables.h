@@ -25,6 +25,7 @@ struct NuSampleData {
   int64_t width = 0, height = 0;  // 0 for non-cameras
   double timestamp = 0;    // µs
   bool is_key_frame = false;
+  std::string prev, next;  // same sensor's previous / next record ("" at a scene's ends or when absent)
 };
 
 struct NuCalibratedSensor {
@@ -53,7 +54,8 @@ struct NuLidarseg {
 // so lookups after load() cannot dangle; any error names the table file, record and field.
 class NuScenesTables {
  public:
-  // Required: sample, sample_data, calibrated_sensor, ego_pose, sensor. Optional: scene (checks
+  // Required: sample, sample_data, calibrated_sensor, ego_pose, sensor (sample_data's "prev" and
+  // "next" are optional; when given they must name records). Optional: scene (checks
   // sample.scene_token), lidarseg (labels), category (its `index` values must be unique).
   static NuScenesTables load(const std::string& table_dir);
 

@@ -32,14 +32,23 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
     view.class_mask = at::upsample_nearest2d(m, {o.height, o.width}).squeeze(0).squeeze(0).to(at::kLong);
   }
 
-  PixelPairs pairs = project_to_camera(scan.points, camera, o.min_depth, 1.0);
+  data::Camera sized = camera;
+  sized.width = W;
+  sized.height = H;
+  set_view_pairs(view, scan.points, sized, o);
+  return view;
+}
+
+void set_view_pairs(CameraView& view, const at::Tensor& points, const data::Camera& camera, const PairingOptions& o) {
+  if (camera.width < 1 || camera.height < 1)
+    throw std::runtime_error("camera " + camera.name + ": image size unknown, cannot pair points");
+  PixelPairs pairs = project_to_camera(points, camera, o.min_depth, 1.0);
   view.point_index = pairs.point_index;
-  const double sy = static_cast<double>(o.height) / static_cast<double>(H);
-  const double sx = static_cast<double>(o.width) / static_cast<double>(W);
+  const double sy = static_cast<double>(o.height) / static_cast<double>(camera.height);
+  const double sx = static_cast<double>(o.width) / static_cast<double>(camera.width);
   // Pixel centres: continuous coordinate u maps to u * sx at the new size; round down to the cell.
   view.rows = at::floor(pairs.v * sy).clamp(0, static_cast<double>(o.height - 1)).to(at::kLong);
   view.cols = at::floor(pairs.u * sx).clamp(0, static_cast<double>(o.width - 1)).to(at::kLong);
-  return view;
 }
 
 CameraView flip_horizontal(const CameraView& v) {

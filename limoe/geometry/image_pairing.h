@@ -38,6 +38,12 @@ struct CameraView {
 // rescales the pairs. The camera must hold its image. Throws naming scan.source otherwise.
 CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, const PairingOptions& options);
 
+// The pairs alone: projects points [N, >= 3] into `camera` (depth > min_depth, 1-px margin) and
+// sets view.point_index, rows and cols at the network size, as make_camera_view does; no pixel is
+// read (the camera needs its size only). Stage 1's dense multi-sweep cloud pairs with the key
+// frame's views this way.
+void set_view_pairs(CameraView& view, const at::Tensor& points, const data::Camera& camera, const PairingOptions& options);
+
 // Mirrors a view left-right in place of a copy: image, superpixels, mask and pair columns.
 CameraView flip_horizontal(const CameraView& view);
 

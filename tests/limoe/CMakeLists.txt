@@ -32,6 +32,7 @@ list(APPEND LIMOE_TEST_SOURCES
   data/test_synthetic_layouts.cc
   data/test_synthetic_support.cc
   data/test_synthetic_world.cc
+  data/test_temporal.cc
 )
 # --- corruptions ---
 list(APPEND LIMOE_TEST_SOURCES

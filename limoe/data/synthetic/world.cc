@@ -117,6 +117,11 @@ void SyntheticOptions::validate() const {
   if (point_order != "ring-major" && point_order != "column-major")
     bad("point_order", "must be ring-major or column-major, got '" + point_order + "'");
   if (!(scan_period > 0) || scan_period > 10) bad("scan_period", "must be in (0, 10] s, got " + std::to_string(scan_period));
+  if (sweeps_per_scan < 0 || sweeps_per_scan > 20)
+    bad("sweeps_per_scan", "must be in [0, 20], got " + std::to_string(sweeps_per_scan));
+  if (!(sweep_period > 0) || !(sweep_period * sweeps_per_scan < scan_period))
+    bad("sweep_period", "must be > 0 with sweeps_per_scan * sweep_period < scan_period, got " +
+                            std::to_string(sweep_period));
   if (!(lidar_height > 0.3) || lidar_height > 5) bad("lidar_height", "must be in (0.3, 5] m, got " + std::to_string(lidar_height));
 }
 
@@ -155,6 +160,21 @@ std::array<double, 16> SyntheticWorld::lidar_to_ego() const {
 
 SyntheticFrame SyntheticWorld::generate_frame(int64_t index) const {
   if (index < 0) throw std::invalid_argument("SyntheticWorld::generate: index must be >= 0, got " + std::to_string(index));
+  return frame_at(index, 0);
+}
+
+SyntheticFrame SyntheticWorld::generate_sweep(int64_t index, int k) const {
+  if (index < 0) throw std::invalid_argument("SyntheticWorld::generate_sweep: index must be >= 0, got " + std::to_string(index));
+  if (index % options_.scans_per_scene == 0)
+    throw std::invalid_argument("SyntheticWorld::generate_sweep: scan " + std::to_string(index) +
+                                " starts its scene and has no earlier sweeps");
+  if (k < 1 || k > options_.sweeps_per_scan)
+    throw std::invalid_argument("SyntheticWorld::generate_sweep: sweep " + std::to_string(k) + " not in [1, " +
+                                std::to_string(options_.sweeps_per_scan) + "]");
+  return frame_at(index, k);
+}
+
+SyntheticFrame SyntheticWorld::frame_at(int64_t index, int sweep) const {
   const SyntheticOptions& o = options_;
   const bool nusc = nuscenes_convention(o);
   SyntheticFrame f;
@@ -168,7 +188,8 @@ SyntheticFrame SyntheticWorld::generate_frame(int64_t index) const {
   spec.view_range = std::max(o.max_range, 80.0) + 10.0;
   const syn::Scene scene = syn::build_scene(spec);
 
-  const double t_lidar = o.scan_period * static_cast<double>(f.frame_in_scene);
+  // A sweep is the same sensor k * sweep_period earlier, with its own random streams.
+  const double t_lidar = o.scan_period * static_cast<double>(f.frame_in_scene) - o.sweep_period * sweep;
   const int64_t scene_base_us = kBaseTimestampUs + f.scene * kSceneSpacingUs;
   f.timestamp_us = scene_base_us + std::llround(t_lidar * 1e6);
   const syn::SceneSnapshot snap(scene, t_lidar);
@@ -185,7 +206,9 @@ SyntheticFrame SyntheticWorld::generate_frame(int64_t index) const {
   model.range_noise = o.range_noise;
   model.dropout = o.dropout;
   model.column_major = o.point_order == "column-major";
-  const uint64_t scan_seed = syn::hash_keys(o.seed, 0x5CA4u, static_cast<uint64_t>(index));
+  const uint64_t scan_seed = sweep == 0 ? syn::hash_keys(o.seed, 0x5CA4u, static_cast<uint64_t>(index))
+                                        : syn::hash_keys(o.seed, 0x5EE9u, static_cast<uint64_t>(index),
+                                                         static_cast<uint64_t>(sweep));
   syn::LidarReturns ret = syn::scan_lidar(snap, model, ego_l * mount, syn::hash_keys(scan_seed, 1));
 
   const size_t n = ret.size();
@@ -211,7 +234,7 @@ SyntheticFrame SyntheticWorld::generate_frame(int64_t index) const {
   f.lidar_to_ego = lidar_to_ego.matrix();
   f.ego_to_global = (scene.scene_to_global * ego_l).matrix();
 
-  for (int c = 0; c < o.num_cameras; ++c) {
+  for (int c = 0; c < (sweep == 0 ? o.num_cameras : 0); ++c) {
     SyntheticCameraFrame cf;
     cf.channel = nusc ? kMounts[c].channel : "image_2";
     cf.width = o.image_width;

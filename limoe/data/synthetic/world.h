@@ -42,6 +42,11 @@ struct SyntheticOptions {
   //   "column-major": firing column by column, ring 0 = bottom (HDL-32E, nuScenes).
   std::string point_order = "column-major";
   double scan_period = 0.5;   // s between consecutive scans (nuScenes key frames 2 Hz, KITTI 10 Hz)
+  // LiDAR-only sweeps before each key frame (nuScenes layout: non-key-frame LIDAR_TOP records in
+  // sweeps/, as the real 20 Hz sensor between its 2 Hz key frames). Sweep k lies k * sweep_period
+  // before its key frame; the first key frame of a scene has none (as a scene's start on disk).
+  int sweeps_per_scan = 0;
+  double sweep_period = 0.05;
   double lidar_height = 1.84; // m above the ground
 
   // "nuscenes-like" (32 beams, +10/-30 deg, 1084 steps) or "kitti-like" (64 beams, +3/-25 deg,
@@ -86,6 +91,10 @@ class SyntheticWorld {
   // ids), intrinsics and lidar_to_cam, ego pose. Depends only on (options, index).
   Scan generate(int64_t index) const;
   SyntheticFrame generate_frame(int64_t index) const;
+  // LiDAR sweep k (1..sweeps_per_scan) before key frame `index`: points, ring, labels and poses
+  // at its own time, no cameras; timestamp_us is the sweep's. Throws for frame_in_scene 0 or k
+  // out of range.
+  SyntheticFrame generate_sweep(int64_t index, int k) const;
 
   // Calibration that does not change between scans (for calib.txt / calibrated_sensor).
   std::array<double, 9> camera_intrinsics(int camera) const;
@@ -97,13 +106,16 @@ class SyntheticWorld {
   const SyntheticOptions& options() const { return options_; }
 
  private:
+  // Key frame `index` (sweep 0) or its sweep k, k * sweep_period earlier without cameras.
+  SyntheticFrame frame_at(int64_t index, int sweep) const;
+
   SyntheticOptions options_;
   LabelMap label_map_;
   std::vector<int64_t> raw_to_train_;  // indexed by raw id
 };
 
 // Writes <root>/sequences/<sequence>/{velodyne/NNNNNN.bin, labels/NNNNNN.label,
-// image_2/NNNNNN.png + NNNNNN.mask.png, calib.txt} for scans 0..num_scans-1 (convention forced to
+// image_2/NNNNNN.png + NNNNNN.mask.png, calib.txt, poses.txt, times.txt} for scans 0..num_scans-1 (convention forced to
 // "kitti"; at most one camera, written as image_2). Every file is written atomically.
 void write_kitti_layout(const SyntheticOptions& options, const std::string& root, int64_t num_scans,
                         const std::string& sequence = "00",
@@ -111,7 +123,8 @@ void write_kitti_layout(const SyntheticOptions& options, const std::string& root
 
 // Writes <root>/v1.0-mini/*.json, samples/LIDAR_TOP/*.pcd.bin, samples/CAM_*/*.png (+ .mask.png)
 // and lidarseg/v1.0-mini/<token>_lidarseg.bin (convention forced to "nuscenes"): one scene per
-// scans_per_scene scans, a moving ego, cameras at their own timestamps.
+// scans_per_scene scans, a moving ego, cameras at their own timestamps; with sweeps_per_scan > 0
+// also sweeps/LIDAR_TOP/*.pcd.bin as non-key-frame records chained by prev/next.
 void write_nuscenes_layout(const SyntheticOptions& options, const std::string& root, int64_t num_scans,
                            std::function<void(int64_t done, int64_t total)> progress = {});
 

@@ -64,8 +64,28 @@ void write_kitti_layout(const SyntheticOptions& options, const std::string& root
   io::write_text_atomically((seq / "calib.txt").string(), calib_text(world));
 
   std::vector<uint32_t> labels;
+  // poses.txt (cam0 of scan i -> cam0 of scan 0, 3x4 a line) and times.txt (seconds since scan 0),
+  // as the odometry benchmark ships them; a scene cut shows as a jump in both.
+  std::ostringstream poses, times;
+  syn::Rigid cam0_first;
+  int64_t t0 = 0;
+  const syn::Rigid cam0_mount = syn::Rigid::from_matrix(world.camera_to_ego(0));
   for (int64_t i = 0; i < num_scans; ++i) {
     const SyntheticFrame f = world.generate_frame(i);
+    const syn::Rigid cam0 = syn::Rigid::from_matrix(f.ego_to_global) * cam0_mount;
+    if (i == 0) {
+      cam0_first = cam0;
+      t0 = f.timestamp_us;
+    }
+    const std::array<double, 16> rel = (cam0_first.inverse() * cam0).matrix();
+    char buf[32];
+    for (int k = 0; k < 12; ++k) {
+      std::snprintf(buf, sizeof(buf), "%s%.12e", k ? " " : "", rel[k]);
+      poses << buf;
+    }
+    poses << "\n";
+    std::snprintf(buf, sizeof(buf), "%.6e\n", static_cast<double>(f.timestamp_us - t0) * 1e-6);
+    times << buf;
     const std::string stem = syn::six_digits(i);
     syn::write_binary_atomically((seq / "velodyne" / (stem + ".bin")).string(), f.points.data(),
                                  f.points.size() * sizeof(float));
@@ -82,6 +102,8 @@ void write_kitti_layout(const SyntheticOptions& options, const std::string& root
     }
     if (progress) progress(i + 1, num_scans);
   }
+  io::write_text_atomically((seq / "poses.txt").string(), poses.str());
+  io::write_text_atomically((seq / "times.txt").string(), times.str());
 }
 
 }  // namespace limoe::data

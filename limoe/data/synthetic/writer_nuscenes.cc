@@ -86,6 +86,11 @@ void write_nuscenes_layout(const SyntheticOptions& options, const std::string& r
   json ego_pose = json::array(), lidarseg = json::array();
   auto sample_token = [&](int64_t i) { return syn::make_token(seed, "sample", i); };
   auto sd_token = [&](int64_t i, size_t s) { return syn::make_token(seed, "sample_data", i, static_cast<int64_t>(s)); };
+  // The LiDAR chain of a scene in time order: key frame 0, then per later key frame i its sweeps
+  // S..1 (earliest first) and key frame i; prev/next follow this chain as the devkit's do.
+  const int sweeps = o.sweeps_per_scan;
+  auto sweep_token = [&](int64_t i, int k) { return syn::make_token(seed, "sweep", i, k); };
+  if (sweeps > 0) fs::create_directories(base / "sweeps" / kLidar);
 
   for (int64_t sc = 0; sc < num_scenes; ++sc) {
     const int64_t first = sc * spp, last = std::min(num_scans, first + spp) - 1;
@@ -119,8 +124,9 @@ void write_nuscenes_layout(const SyntheticOptions& options, const std::string& r
                                {"calibrated_sensor_token", cs_token[s]}, {"filename", rel},
                                {"fileformat", lidar ? "pcd" : "png"}, {"width", lidar ? 0 : cam->width},
                                {"height", lidar ? 0 : cam->height}, {"timestamp", ts}, {"is_key_frame", true},
-                               {"prev", i > first ? sd_token(i - 1, s) : ""},
-                               {"next", i < last ? sd_token(i + 1, s) : ""}});
+                               {"prev", i > first ? (lidar && sweeps > 0 ? sweep_token(i, 1) : sd_token(i - 1, s)) : ""},
+                               {"next", i < last ? (lidar && sweeps > 0 ? sweep_token(i + 1, sweeps) : sd_token(i + 1, s))
+                                                 : ""}});
         if (lidar) {
           const size_t n = static_cast<size_t>(f.num_points());
           std::vector<float> rec(n * 5);
@@ -140,6 +146,25 @@ void write_nuscenes_layout(const SyntheticOptions& options, const std::string& r
           const std::string mask_rel = "samples/" + channels[s] + "/" + stem + ".mask.png";
           syn::write_binary_atomically((base / mask_rel).string(), mask.data(), mask.size());
         }
+      }
+      for (int k = 1; i > first && k <= sweeps; ++k) {
+        const SyntheticFrame w = world.generate_sweep(i, k);
+        const std::string rel = "sweeps/" + std::string(kLidar) + "/" + log_name(sc) + "__" + kLidar + "__" +
+                                std::to_string(w.timestamp_us) + ".pcd.bin";
+        const std::string ep = syn::make_token(seed, "sweep_ego_pose", i, k);
+        ego_pose.push_back({{"token", ep}, {"timestamp", w.timestamp_us}, {"rotation", rotation_of(w.ego_to_global)},
+                            {"translation", json::array({w.ego_to_global[3], w.ego_to_global[7], 0.0})}});
+        sample_data.push_back({{"token", sweep_token(i, k)}, {"sample_token", sample_token(i)}, {"ego_pose_token", ep},
+                               {"calibrated_sensor_token", cs_token[0]}, {"filename", rel}, {"fileformat", "pcd"},
+                               {"width", 0}, {"height", 0}, {"timestamp", w.timestamp_us}, {"is_key_frame", false},
+                               {"prev", k < sweeps ? sweep_token(i, k + 1) : sd_token(i - 1, 0)},
+                               {"next", k > 1 ? sweep_token(i, k - 1) : sd_token(i, 0)}});
+        std::vector<float> rec(static_cast<size_t>(w.num_points()) * 5);
+        for (size_t p = 0; p < static_cast<size_t>(w.num_points()); ++p) {
+          for (int c = 0; c < 4; ++c) rec[p * 5 + c] = w.points[p * 4 + c];
+          rec[p * 5 + 4] = static_cast<float>(w.ring[p]);
+        }
+        syn::write_binary_atomically((base / rel).string(), rec.data(), rec.size() * sizeof(float));
       }
       if (progress) progress(i + 1, num_scans);
     }

@@ -153,6 +153,13 @@ TEST_CASE("demo key frame read through v1.0 tables rebuilt from its calibration"
   NuScenesDataset ds(o);
   REQUIRE(ds.size() == 1);
   CHECK(ds.id(0) == "ca9a282c");
+  // One key frame, no sweeps on record: temporal input degrades to the key sweep alone.
+  const auto dense = ds.sweeps(0, 9);
+  CHECK(dense.sweeps_used == 0);
+  CHECK(dense.points.size(0) == 34688);
+  CHECK(dense.time_lag.abs().max().item<float>() == 0.f);
+  CHECK_FALSE(ds.neighbour(0, 1).has_value());
+  CHECK_FALSE(ds.neighbour(0, -1).has_value());
   const auto scan = ds.get(0);
   REQUIRE(scan.num_points() == 34688);
   CHECK_FALSE(scan.has_labels());  // no lidarseg table
