@@ -30,6 +30,7 @@ list(APPEND LIMOE_STAGES_SOURCES
   losses/lovasz_softmax.cc
   losses/boundary_loss.cc
   losses/contrastive_loss.cc
+  losses/superflow_loss.cc
 )
 
 # --- stage 1 and probe ---
@@ -41,6 +42,9 @@ list(APPEND LIMOE_STAGES_SOURCES
   common/superpixel_cache.cc
   common/superpoint_setup.cc
   pretrain/pretrain_task.cc
+  pretrain/superflow_batch.cc
+  pretrain/superflow_config.cc
+  pretrain/view_consistent_superpixels.cc
   pretrain_2d/pretrain_2d_task.cc
   common/labelled_task.cc
   probe/segmentation_task.cc

@@ -10,6 +10,7 @@
 #include "stages/cml/cml_task.h"
 #include "stages/engine/best_checkpoint.h"
 #include "stages/pretrain/pretrain_task.h"
+#include "stages/pretrain/superflow_batch.h"
 #include "stages/pretrain_2d/pretrain_2d_task.h"
 #include "stages/probe/segmentation_task.h"
 #include "stages/sms/sms_task.h"
@@ -42,6 +43,8 @@ nlohmann::json run_pretrain(const nlohmann::json& config, const std::string& sou
                 "`limoe_train pretrain-2d` and load it with init_from (docs/stage1.md)");
   trainer.log("stage 1: " + std::to_string(task.dataset_size()) + " scans from " + cfg.train_data.spec.root + ", " +
               std::to_string(trainer.config().train.batch_size) + " per rank");
+  if (cfg.paradigm == Paradigm::kSuperflow)
+    for (const auto& line : superflow_data_report(task.data(), cfg.superflow)) trainer.log(line);
   trainer.train();
   const auto& c = task.superpixel_cache();
   trainer.log("superpixel cache: " + std::to_string(c.misses()) + " SLIC runs, " + std::to_string(c.hits()) +

@@ -87,4 +87,10 @@ data::Scan DataSource::get(int64_t i) const {
 
 std::string DataSource::id(int64_t i) const { return dataset_->id(rows_.at(static_cast<size_t>(i))); }
 
+size_t DataSource::row(int64_t i) const {
+  if (i < 0 || i >= size())
+    throw std::out_of_range(cfg_.spec.root + ": scan " + std::to_string(i) + " outside [0, " + std::to_string(size()) + ")");
+  return rows_[static_cast<size_t>(i)];
+}
+
 }  // namespace limoe::stages

@@ -51,6 +51,8 @@ class DataSource {
   int64_t size() const { return static_cast<int64_t>(rows_.size()); }
   data::Scan get(int64_t i) const;
   std::string id(int64_t i) const;
+  // The dataset row behind selected scan i (neighbours and sweeps are asked of the dataset).
+  size_t row(int64_t i) const;
   const data::LabelMap& label_map() const { return dataset_->label_map(); }
   const data::Dataset& dataset() const { return *dataset_; }
   const DataSourceConfig& config() const { return cfg_; }

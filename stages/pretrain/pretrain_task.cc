@@ -6,6 +6,8 @@
 #include "backbones/registry.h"
 #include "stages/common/superpoint_setup.h"
 #include "stages/common/superpixel_pooling.h"
+#include "stages/pretrain/view_consistent_superpixels.h"
+#include "stages/pretrain/superflow_batch.h"
 
 namespace limoe::stages {
 namespace {
@@ -36,6 +38,15 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
   if (root.has("pretrain")) {
     auto p = root.object("pretrain");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
+    try {
+      c.paradigm = parse_paradigm(p.get<std::string>("paradigm", "slidr"));
+    } catch (const std::runtime_error& e) {
+      p.fail("paradigm", e.what());
+    }
+    if (c.paradigm == Paradigm::kSuperflow)
+      c.superflow = p.has("superflow") ? SuperflowConfig::read(p.object("superflow")) : SuperflowConfig{};
+    else if (p.has("superflow"))
+      p.fail("superflow", "only read with \"paradigm\": \"superflow\"");
     if (p.has("image")) {
       auto im = p.object("image");
       c.pairing.height = im.get<int64_t>("height", c.pairing.height);
@@ -65,6 +76,12 @@ PretrainModelImpl::PretrainModelImpl(const nlohmann::json& backbone_cfg, const n
 
 PretrainItem make_pretrain_item(const data::Scan& scan, const geometry::PairingOptions& pairing, double flip,
                                 const AugmentConfig& augment, SuperpixelCache& cache, Rng& rng) {
+  return make_frame_item(scan, pairing, flip, augment, SuperpixelSource::kSlic, 0, cache, rng);
+}
+
+PretrainItem make_frame_item(const data::Scan& scan, const geometry::PairingOptions& pairing, double flip,
+                             const AugmentConfig& augment, SuperpixelSource source, int64_t num_classes,
+                             SuperpixelCache& cache, Rng& rng, std::vector<bool>* flipped) {
   if (scan.cameras.empty())
     throw std::runtime_error(scan.source + ": stage 1 needs camera images, the scan has no camera");
   const AugmentParams params = sample_augment(augment, rng);
@@ -73,18 +90,27 @@ PretrainItem make_pretrain_item(const data::Scan& scan, const geometry::PairingO
   with_slic.compute_superpixels = true;
   without_slic.compute_superpixels = false;
   const std::string key = scan.id.empty() ? scan.source : scan.id;
+  if (flipped) flipped->clear();
   for (const auto& cam : scan.cameras) {
     geometry::CameraView view;
-    bool built = false;
-    at::Tensor sp = cache.get(key, cam.name, [&] {
-      view = geometry::make_camera_view(scan, cam, with_slic);
-      built = true;
-      return view.superpixels;
-    });
-    if (!built) view = geometry::make_camera_view(scan, cam, without_slic);
-    view.superpixels = sp;
-    view.num_superpixels = sp.numel() ? sp.max().item<int64_t>() + 1 : 0;
-    if (rng.bernoulli(flip)) view = geometry::flip_horizontal(view);
+    if (source == SuperpixelSource::kClassMask) {
+      view = geometry::make_camera_view(scan, cam, without_slic);
+      view.superpixels = class_superpixels(view.class_mask, num_classes, scan.source + " camera " + cam.name);
+      view.num_superpixels = num_classes + 1;
+    } else {
+      bool built = false;
+      at::Tensor sp = cache.get(key, cam.name, [&] {
+        view = geometry::make_camera_view(scan, cam, with_slic);
+        built = true;
+        return view.superpixels;
+      });
+      if (!built) view = geometry::make_camera_view(scan, cam, without_slic);
+      view.superpixels = sp;
+      view.num_superpixels = sp.numel() ? sp.max().item<int64_t>() + 1 : 0;
+    }
+    const bool mirror = rng.bernoulli(flip);
+    if (mirror) view = geometry::flip_horizontal(view);
+    if (flipped) flipped->push_back(mirror);
     item.views.push_back(std::move(view));
   }
   item.scan = apply_augment(scan, params);
@@ -135,6 +161,16 @@ std::shared_ptr<torch::nn::Module> PretrainTask::build_model() {
 }
 
 TrainBatch PretrainTask::make_batch(const BatchPlan& plan) const {
+  if (cfg_.paradigm == Paradigm::kSuperflow) {
+    std::vector<SuperflowItem> items;
+    for (const auto& ref : plan.items) {
+      Rng rng = ref.rng();
+      items.push_back(make_superflow_item(*data_, ref.index, cfg_, *cache_, rng));
+    }
+    TrainBatch b = collate_superflow(std::move(items), cfg_.superflow.superpixels, cfg_.superflow.uses_neighbours());
+    b.plan = plan;
+    return b;
+  }
   std::vector<PretrainItem> items;
   items.reserve(plan.items.size());
   for (const auto& ref : plan.items) {
@@ -191,6 +227,18 @@ PretrainForward PretrainTask::forward(PretrainModelImpl& m, const TrainBatch& ba
 LossDict PretrainTask::compute_loss(torch::nn::Module& model, const TrainBatch& batch) {
   auto* m = dynamic_cast<PretrainModelImpl*>(&model);
   if (!m) throw std::runtime_error("pretrain: the model is not a PretrainModel");
+  if (cfg_.paradigm == Paradigm::kSuperflow) {
+    const SuperflowForward f = superflow_forward(*m, batch, cfg_);
+    LossDict d;
+    d["loss"] = f.losses.total;
+    d["loss_spatial"] = f.losses.spatial.detach();
+    d["loss_d2s"] = f.losses.d2s.detach();
+    d["loss_temporal"] = f.losses.temporal.detach();
+    d["kept_superpixels"] = torch::scalar_tensor(static_cast<double>(f.kept), torch::kDouble);
+    d["dense_points"] = torch::scalar_tensor(static_cast<double>(f.dense_points), torch::kDouble);
+    d["sweeps_used"] = torch::scalar_tensor(static_cast<double>(f.sweeps_used), torch::kDouble);
+    return d;
+  }
   const PretrainForward f = forward(*m, batch);
   LossDict d;
   d["loss"] = f.loss;

@@ -22,6 +22,7 @@
 #include "stages/common/superpixel_cache.h"
 #include "stages/common/superpoint_setup.h"
 #include "stages/engine/trainer.h"
+#include "stages/pretrain/superflow_config.h"
 
 namespace limoe::stages {
 
@@ -32,7 +33,8 @@ namespace limoe::stages {
 //              "image": {"height": 224, "width": 448, "flip": 0.5},
 //              "superpixels": {"num_segments": 150, "ruler", "blur_sigma", "iterations",
 //                              "min_element_percent"},
-//              "superpixel_cache": "" (folder for PNGs; "" = memory only)}
+//              "superpixel_cache": "" (folder for PNGs; "" = memory only),
+//              "paradigm": "slidr" | "superflow", "superflow": {SuperflowConfig}}
 // "augment": {AugmentConfig} (points: flips, z-rotation, scale)
 struct PretrainConfig {
   nlohmann::json backbone;
@@ -45,6 +47,8 @@ struct PretrainConfig {
   double image_flip = 0.5;
   std::string superpixel_cache;
   AugmentConfig augment;
+  Paradigm paradigm = Paradigm::kSlidr;
+  SuperflowConfig superflow;  // read when paradigm is superflow ("pretrain.superflow")
 
   // Reads "model", "data", "pretrain", "augment" (and "description") from root; the caller reads
   // the engine's keys and calls root.finish().
@@ -114,6 +118,14 @@ struct PretrainItem {
 // scan.source when the scan has no camera.
 PretrainItem make_pretrain_item(const data::Scan& scan, const geometry::PairingOptions& pairing, double flip,
                                 const AugmentConfig& augment, SuperpixelCache& cache, Rng& rng);
+
+// make_pretrain_item with the superpixel source spelled out (the same draws in the same order):
+// kSlic takes SLIC segments from `cache`; kClassMask makes each camera's class mask its
+// superpixels (class_superpixels; num_superpixels = num_classes + 1 in every view). `flipped`,
+// when given, receives whether each view was mirrored.
+PretrainItem make_frame_item(const data::Scan& scan, const geometry::PairingOptions& pairing, double flip,
+                             const AugmentConfig& augment, SuperpixelSource source, int64_t num_classes,
+                             SuperpixelCache& cache, Rng& rng, std::vector<bool>* flipped = nullptr);
 
 // Collates items into the batch tensors above (global superpixel ids per view, pair rows offset
 // by the scan's first point row).

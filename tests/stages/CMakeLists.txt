@@ -26,6 +26,7 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
 list(APPEND LIMOE_STAGES_TEST_SOURCES
   pretrain_fixtures.cc
   test_pretrain.cc
+  test_superflow.cc
   test_probe.cc
 )
 

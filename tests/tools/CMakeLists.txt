@@ -292,3 +292,27 @@ add_test(NAME tool.plot_files COMMAND ls ${SCRATCH}/plots/loss.png ${SCRATCH}/pl
 set_tests_properties(tool.plot_files PROPERTIES DEPENDS tool.plot_run)
 limoe_tool_test(plot_not_a_run fail "metrics.jsonl" plot ${SCRATCH}/no_such_run)
 limoe_tool_test(plot_bad_line fail "bad_metrics/metrics.jsonl:2" plot ${CMAKE_CURRENT_SOURCE_DIR}/configs/bad_metrics)
+
+# Stage 1 in the SuperFlow paradigm: a synthetic sequence with sweeps (3 key frames of one scene,
+# 2 sweeps before each later one), two steps of the tiny synthetic config from random weights
+# (neighbours, dense clouds and all three terms); then the real nuScenes key frame (one frame,
+# no sweeps: slic superpixels, temporal weight 0, dense = the key sweep), skipped without fixtures.
+set(SFD ${SCRATCH}/superflow)
+add_test(NAME tool.superflow_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${SFD})
+limoe_tool_test(superflow_generate ok "wrote 3 nuscenes-like scans" generate --out ${SFD}/seq --layout nuscenes
+  --cameras 1 --scans 3 --scans-per-scene 3 --sweeps 2 --azimuth-steps 360 --seed 3)
+set_tests_properties(tool.superflow_generate PROPERTIES DEPENDS tool.superflow_clean)
+limoe_tool_test(superflow_inspect_sweeps ok "\"scans\": 3" inspect ${SFD}/seq --json)
+set_tests_properties(tool.superflow_inspect_sweeps PROPERTIES DEPENDS tool.superflow_generate)
+limoe_tool_test(superflow_pretrain_synthetic ok "[train] done:"
+  --threads 2 pretrain -c ${PROJECT_SOURCE_DIR}/configs/pretrain_minkunet34-tiny_superflow-tiny_synthetic.json
+  -w ${SFD}/run --set data.train.root=${SFD}/seq --set data.val=null --set init_from=null
+  --set train.max_steps=2 --set train.batch_size=1 --set train.num_workers=1 --set train.log_every=1
+  --set model.image_encoder.width=0.25 --set model.image_encoder.blocks=1)
+set_tests_properties(tool.superflow_pretrain_synthetic PROPERTIES DEPENDS tool.superflow_generate)
+add_test(NAME tool.superflow_metrics COMMAND grep -q "\"loss_temporal\"" ${SFD}/run/metrics.jsonl)
+set_tests_properties(tool.superflow_metrics PROPERTIES DEPENDS tool.superflow_pretrain_synthetic)
+add_test(NAME tool.superflow_pretrain_nuscenes_fixture COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/superflow_fixture.sh
+  $<TARGET_FILE:limoe_train> ${FX} ${PROJECT_SOURCE_DIR}/configs/pretrain_minkunet34_superflow-100e_nuscenes.json
+  ${SFD}/fixture)
+set_tests_properties(tool.superflow_pretrain_nuscenes_fixture PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
