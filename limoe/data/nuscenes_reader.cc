@@ -103,7 +103,11 @@ MultiSweep NuScenesDataset::sweeps(size_t i, int64_t count) const {
   std::vector<SweepPart> parts;
   const fs::path root(options_.root);
   while (static_cast<int64_t>(parts.size()) < count && !sd->prev.empty()) {
-    sd = &tables_.sample_data(sd->prev);
+    const NuSampleData* earlier = tables_.find_sample_data(sd->prev);
+    if (!earlier)
+      throw std::runtime_error(tables_.dir() + "/sample_data.json: record " + sd->token + ": prev '" + sd->prev +
+                               "' not found, so the sweeps of sample " + f.sample_token + " cannot be read");
+    sd = earlier;
     SweepPart part;
     part.source = (root / sd->filename).string();
     require_file(part.source, "nuScenes LiDAR sweep (sample_data " + sd->token + ")");

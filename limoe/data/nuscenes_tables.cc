@@ -221,13 +221,6 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
       t.sample_data_.push_back(std::move(d));
     });
     index_tokens(t.sample_data_, t.sample_data_index_, f_sd);
-    // The sweep chain is walked through prev links later; a dangling one fails here, by record.
-    for (size_t i = 0; i < t.sample_data_.size(); ++i) {
-      const NuSampleData& d = t.sample_data_[i];
-      for (const std::string* link : {&d.prev, &d.next})
-        if (!link->empty() && !t.sample_data_index_.count(*link))
-          fail({f_sd, i, d.token}, "prev/next '" + *link + "' not found in " + f_sd);
-    }
     for (size_t i = 0; i < t.sample_data_.size(); ++i) {
       const NuSampleData& d = t.sample_data_[i];
       if (!d.is_key_frame) continue;
@@ -267,6 +260,11 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
     });
   }
   return t;
+}
+
+const NuSampleData* NuScenesTables::find_sample_data(const std::string& token) const {
+  auto it = sample_data_index_.find(token);
+  return it == sample_data_index_.end() ? nullptr : &sample_data_[it->second];
 }
 
 const NuSample& NuScenesTables::sample(const std::string& token) const {

@@ -55,7 +55,8 @@ struct NuLidarseg {
 class NuScenesTables {
  public:
   // Required: sample, sample_data, calibrated_sensor, ego_pose, sensor (sample_data's "prev" and
-  // "next" are optional; when given they must name records). Optional: scene (checks
+  // "next" are optional and not resolved here: subsets of the tables, such as the Lyft fixture,
+  // keep links into records they left out). Optional: scene (checks
   // sample.scene_token), lidarseg (labels), category (its `index` values must be unique).
   static NuScenesTables load(const std::string& table_dir);
 
@@ -66,6 +67,7 @@ class NuScenesTables {
 
   const NuSample& sample(const std::string& token) const;
   const NuSampleData& sample_data(const std::string& token) const;
+  const NuSampleData* find_sample_data(const std::string& token) const;  // nullptr when absent
   const NuCalibratedSensor& calibrated_sensor(const std::string& token) const;
   const NuEgoPose& ego_pose(const std::string& token) const;
   const NuSensor& sensor(const std::string& token) const;

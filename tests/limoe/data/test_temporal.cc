@@ -223,15 +223,23 @@ TEST_CASE("synthetic SemanticKITTI sequence: poses.txt, consecutive scans, scene
   CHECK_THROWS_WITH(limoe::data::KittiDataset(ko), Catch::Contains("poses.txt: line 1") && Catch::Contains("12 numbers"));
 }
 
-TEST_CASE("nuScenes tables: a dangling sample_data prev link names its record", "[data][temporal][nuscenes]") {
+TEST_CASE("nuScenes sweeps: a dangling sample_data prev link names its record", "[data][temporal][nuscenes]") {
   const fs::path root = limoe::test::scratch_dir("temporal_nuscenes_bad");
   SyntheticOptions o = small_world("nuscenes-like", 2);
   o.scans_per_scene = 2;
   limoe::data::write_nuscenes_layout(o, root.string(), 2);
   const fs::path sd = root / "v1.0-mini" / "sample_data.json";
   nlohmann::json rows = nlohmann::json::parse(limoe::io::read_file(sd.string()));
+  REQUIRE(rows[1]["is_key_frame"].get<bool>());  // scan 1's LiDAR record (no cameras, no sweeps)
+  const std::string token = rows[1]["token"];
   rows[1]["prev"] = "no-such-token";
   limoe::io::write_text_atomically(sd.string(), rows.dump());
-  CHECK_THROWS_WITH(limoe::data::NuScenesTables::load((root / "v1.0-mini").string()),
-                    Catch::Contains("sample_data.json: record 1") && Catch::Contains("no-such-token"));
+  limoe::data::NuScenesOptions no;
+  no.root = root.string();
+  no.label_map = "synthetic";
+  no.cameras.clear();
+  const limoe::data::NuScenesDataset ds(no);  // tables load: links resolve only when walked
+  CHECK(ds.sweeps(1, 0).sweeps_used == 0);
+  CHECK_THROWS_WITH(ds.sweeps(1, 1), Catch::Contains("sample_data.json: record " + token) &&
+                                         Catch::Contains("no-such-token"));
 }
