@@ -142,6 +142,8 @@ void prepare_generate_folder(const GenerateArgs& a) {
 }  // namespace
 
 void run_generate(const GenerateArgs& a) {
+  if (a.sweeps > 0 && a.layout != "nuscenes")
+    throw std::invalid_argument("generate: --sweeps needs --layout nuscenes (the kitti layout's scans are its sweeps)");
   prepare_generate_folder(a);
   const std::set<std::string> before = entries_of(a.out);
   data::SyntheticOptions o = data::SyntheticOptions::from_preset(a.preset);
@@ -152,8 +154,6 @@ void run_generate(const GenerateArgs& a) {
   if (a.azimuth_steps > 0) o.azimuth_steps = a.azimuth_steps;
   o.sweeps_per_scan = a.sweeps;
   o.scans_per_scene = a.scans_per_scene;
-  if (a.sweeps > 0 && a.layout != "nuscenes")
-    throw std::invalid_argument("generate: --sweeps needs --layout nuscenes (the kitti layout's scans are its sweeps)");
   io::Progress progress("generate " + a.preset, a.scans);
   auto report = [&](int64_t done, int64_t) { progress.update(done); };
   if (a.layout == "kitti") {

@@ -316,3 +316,8 @@ add_test(NAME tool.superflow_pretrain_nuscenes_fixture COMMAND bash ${CMAKE_CURR
   $<TARGET_FILE:limoe_train> ${FX} ${PROJECT_SOURCE_DIR}/configs/pretrain_minkunet34_superflow-100e_nuscenes.json
   ${SFD}/fixture)
 set_tests_properties(tool.superflow_pretrain_nuscenes_fixture PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+limoe_tool_test(superflow_sweeps_kitti fail "--sweeps needs --layout nuscenes"
+  generate --out ${SFD}/bad --layout kitti --sweeps 2)
+limoe_tool_test(superflow_slic_temporal fail "pretrain.superflow.weights: the temporal (flow) term"
+  pretrain -c ${PROJECT_SOURCE_DIR}/configs/pretrain_minkunet34-tiny_superflow-tiny_synthetic.json -w ${SFD}/bad_run
+  --set pretrain.superflow.superpixels=slic)
