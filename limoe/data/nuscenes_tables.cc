@@ -212,6 +212,8 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
       const json& kf = field(rec, "is_key_frame", w);
       if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
       d.is_key_frame = kf.get<bool>();
+      if (rec.contains("prev")) d.prev = get_string(rec, "prev", w);
+      if (rec.contains("next")) d.next = get_string(rec, "next", w);
       if (!t.sample_index_.count(d.sample_token)) fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
       if (!t.ego_pose_index_.count(d.ego_pose_token)) fail(w, "ego_pose_token '" + d.ego_pose_token + "' not found in " + f_ep);
       if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
@@ -258,6 +260,11 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
     });
   }
   return t;
+}
+
+const NuSampleData* NuScenesTables::find_sample_data(const std::string& token) const {
+  auto it = sample_data_index_.find(token);
+  return it == sample_data_index_.end() ? nullptr : &sample_data_[it->second];
 }
 
 const NuSample& NuScenesTables::sample(const std::string& token) const {

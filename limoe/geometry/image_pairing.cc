@@ -53,12 +53,23 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
     view.class_mask = at::upsample_nearest2d(m, {o.height, o.width}).squeeze(0).squeeze(0).to(at::kLong);
   }
 
+  data::Camera sized = camera;
+  sized.width = W;
+  sized.height = H;
+  set_view_pairs(view, scan.points, sized, o);
+  return view;
+}
+
+void set_view_pairs(CameraView& view, const at::Tensor& points, const data::Camera& camera, const PairingOptions& o) {
+  if (camera.width < 1 || camera.height < 1)
+    throw std::runtime_error("camera " + camera.name + ": image size unknown, cannot pair points");
+  const int64_t H = camera.height, W = camera.width;
   const double sy = static_cast<double>(o.height) / static_cast<double>(H);
   const double sx = static_cast<double>(o.width) / static_cast<double>(W);
   if (o.upstream_pixels) {
     // LiMoE / SLidR: 0 < u < W - 1 and 0 < v < H - 1, the full-size pixel round(u), rescaled and
     // rounded again (at::round, like np.round, rounds halves to even), clamped to size - 1.
-    PixelPairs pairs = project_to_camera(scan.points, camera, o.min_depth, 0.0);
+    PixelPairs pairs = project_to_camera(points, camera, o.min_depth, 0.0);
     const at::Tensor keep = pairs.u.lt(static_cast<double>(W - 1)) & pairs.v.lt(static_cast<double>(H - 1));
     const at::Tensor rows = keep.nonzero().select(1, 0);
     view.point_index = pairs.point_index.index_select(0, rows);
@@ -66,13 +77,12 @@ CameraView make_camera_view(const data::Scan& scan, const data::Camera& camera, 
     view.rows = at::round(v * sy).clamp(0, static_cast<double>(o.height - 1)).to(at::kLong);
     view.cols = at::round(u * sx).clamp(0, static_cast<double>(o.width - 1)).to(at::kLong);
   } else {
-    PixelPairs pairs = project_to_camera(scan.points, camera, o.min_depth, 1.0);
+    PixelPairs pairs = project_to_camera(points, camera, o.min_depth, 1.0);
     view.point_index = pairs.point_index;
     // Continuous coordinate u maps to u * sx at the new size; round down to the cell.
     view.rows = at::floor(pairs.v * sy).clamp(0, static_cast<double>(o.height - 1)).to(at::kLong);
     view.cols = at::floor(pairs.u * sx).clamp(0, static_cast<double>(o.width - 1)).to(at::kLong);
   }
-  return view;
 }
 
 CameraView flip_horizontal(const CameraView& v) {
