@@ -32,7 +32,12 @@ limoe_fuzz_library(readers_data
   ${LIMOE_ROOT}/limoe/data/point_file.cc
   ${LIMOE_ROOT}/limoe/data/kitti_calib.cc
   ${LIMOE_ROOT}/limoe/data/json_records.cc
-  ${LIMOE_ROOT}/limoe/data/nuscenes_tables.cc)
+  ${LIMOE_ROOT}/limoe/data/nuscenes_tables.cc
+  ${LIMOE_ROOT}/limoe/data/rigid_transform.cc
+  ${LIMOE_ROOT}/limoe/data/point_columns.cc
+  ${LIMOE_ROOT}/limoe/data/pcd_reader.cc
+  ${LIMOE_ROOT}/limoe/data/ply_reader.cc
+  ${LIMOE_ROOT}/limoe/data/npy_reader.cc)
 limoe_fuzz_library(readers_config
   ${LIMOE_ROOT}/limoe/io/atomic_file.cc
   ${LIMOE_ROOT}/limoe/config/config.cc)
@@ -57,6 +62,9 @@ limoe_fuzz_target(fuzz_kitti_bin readers_data)
 limoe_fuzz_target(fuzz_label readers_data)
 limoe_fuzz_target(fuzz_kitti_calib readers_data)
 limoe_fuzz_target(fuzz_nuscenes_tables readers_data)
+limoe_fuzz_target(fuzz_pcd readers_data)
+limoe_fuzz_target(fuzz_ply readers_data)
+limoe_fuzz_target(fuzz_npy readers_data)
 limoe_fuzz_target(fuzz_config readers_config)
 limoe_fuzz_target(fuzz_checkpoint readers_checkpoint)
 limoe_fuzz_target(fuzz_pth readers_pth)

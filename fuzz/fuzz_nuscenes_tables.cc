@@ -3,8 +3,10 @@
 // missing part leaves its table absent. NuScenesTables::load reads them, resolves every foreign key, and the
 // lookups of its result are walked.
 #include <filesystem>
+#include <iterator>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "fuzz_support.h"
 #include "limoe/data/nuscenes_tables.h"
@@ -21,15 +23,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string dir = limoe::fuzz::scratch_folder() + "/v1.0-fuzz";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  size_t start = 0;
-  for (const char* table : kTables) {
-    if (start > size) break;
-    size_t end = start;
-    while (end < size && data[end] != 0) ++end;
-    if (end > start)
-      limoe::fuzz::write_scratch_file(std::string("v1.0-fuzz/") + table + ".json", data + start, end - start);
-    start = end + 1;
-  }
+  const std::vector<std::string> parts = limoe::fuzz::split_at_nul(data, size, std::size(kTables));
+  for (size_t i = 0; i < parts.size(); ++i)
+    if (!parts[i].empty())
+      limoe::fuzz::write_scratch_file(std::string("v1.0-fuzz/") + kTables[i] + ".json",
+                                      reinterpret_cast<const uint8_t*>(parts[i].data()), parts[i].size());
   try {
     const auto tables = limoe::data::NuScenesTables::load(dir);
     for (const auto& sample : tables.samples()) {

@@ -27,6 +27,21 @@ std::string write_scratch_file(const std::string& name, const uint8_t* data, siz
   return path;
 }
 
+std::vector<std::string> split_at_nul(const uint8_t* data, size_t size, size_t max_parts) {
+  std::vector<std::string> parts;
+  const char* text = reinterpret_cast<const char*>(data);
+  size_t start = 0;
+  while (parts.size() + 1 < max_parts) {
+    size_t end = start;
+    while (end < size && data[end] != 0) ++end;
+    if (end >= size) break;
+    parts.emplace_back(text + start, end - start);
+    start = end + 1;
+  }
+  parts.emplace_back(text + start, size - start);
+  return parts;
+}
+
 }  // namespace limoe::fuzz
 
 #include <cstdio>

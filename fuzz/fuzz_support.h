@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <exception>
 #include <string>
+#include <vector>
 
 namespace limoe::fuzz {
 
@@ -14,6 +15,10 @@ const std::string& scratch_folder();
 
 // Writes `size` bytes to <scratch_folder>/<name> and returns that path.
 std::string write_scratch_file(const std::string& name, const uint8_t* data, size_t size);
+
+// The input cut at its NUL bytes into at most `max_parts` parts (the last keeps any further NULs):
+// the targets that read several files at once (nuScenes tables, a config and its `_base_` files).
+std::vector<std::string> split_at_nul(const uint8_t* data, size_t size, size_t max_parts);
 
 }  // namespace limoe::fuzz
 

@@ -5,18 +5,23 @@
 #   scripts/sanitize.sh --targets "ops_tests limoe_tests" [--filter CATCH_SPEC]
 #                                                        only those targets; each test binary is run
 #                                                        once, all its cases in one process
-# The build takes the same lock as every build on the machine (flock /tmp/limoe_build.lock).
+#   --no-lock                                            build without the machine's build lock
+# The build takes the same lock as every build on the machine (flock /tmp/limoe_build.lock) unless
+# --no-lock. Either way it runs under `nice -n 19` with at most $JOBS (default 2) jobs, so it only
+# takes idle CPU, and without ccache: its objects (other flags) can never be shared with the normal
+# builds and would only push their objects out of the shared cache.
 # LibTorch, OpenCV and OpenBLAS are not instrumented: only our code is checked, and leaks whose
 # allocation stack passes through those libraries are suppressed (scripts/lsan_suppressions.txt).
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${BUILD_DIR:-$ROOT/build-asan}
-TARGETS="" FILTER=""
+TARGETS="" FILTER="" LOCK=(flock /tmp/limoe_build.lock)
 while [ $# -gt 0 ]; do
   case $1 in
     --targets) TARGETS=$2; shift 2 ;;
     --filter) FILTER=$2; shift 2 ;;
-    -h|--help) sed -n 2,11p "$0"; exit 0 ;;
+    --no-lock) LOCK=(); shift ;;
+    -h|--help) sed -n 2,15p "$0"; exit 0 ;;
     *) echo "sanitize.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -27,25 +32,25 @@ FLAGS="-fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=all
 export ASAN_OPTIONS="abort_on_error=1:halt_on_error=1:detect_leaks=1:detect_stack_use_after_return=0:strict_string_checks=1:check_initialization_order=1"
 export LSAN_OPTIONS="suppressions=$ROOT/scripts/lsan_suppressions.txt:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:abort_on_error=1:print_stacktrace=1"
-export CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
-export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$(cd "$ROOT/.." && pwd)} CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-8G}
+export CCACHE_DISABLE=1
+JOBS=${JOBS:-2}
 
 build_args=()
 for t in $TARGETS; do build_args+=(--target "$t"); done
 # Warnings are not errors here: the sanitizers change inlining, and g++ then warns about code the
 # normal build compiles cleanly (the normal build keeps -Werror). The test binaries run at build time too (catch_discover_tests lists their cases), under the
 # options above.
-flock /tmp/limoe_build.lock cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+"${LOCK[@]}" nice -n 19 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DPython3_EXECUTABLE=/usr/bin/python3 -DCMAKE_CXX_FLAGS="$FLAGS" -DLIMOE_WERROR=OFF \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
-flock /tmp/limoe_build.lock cmake --build "$BUILD" -j2 "${build_args[@]}"
+"${LOCK[@]}" nice -n 19 cmake --build "$BUILD" -j"$JOBS" "${build_args[@]}"
 
 cd "$BUILD"
 if [ -z "$TARGETS" ]; then
   # tests/python load liblimoe_ops into an uninstrumented Python (ASan must be the first library
   # of a process), so they are left out here; the C++ side of every op is in ops_tests.
-  ctest -j2 -E '^python' --output-on-failure
+  nice -n 19 ctest -j"$JOBS" -E '^python' --output-on-failure ${CTEST_ARGS:-}
   exit $?
 fi
 status=0
@@ -55,7 +60,7 @@ for t in $TARGETS; do
   [ -n "$bin" ] || { echo "sanitize.sh: no binary $t in $BUILD" >&2; status=1; continue; }
   echo "sanitize.sh: running $bin ${FILTER:-(all cases)}"
   set +e
-  (cd "$BUILD" && "$bin" ${FILTER:+"$FILTER"})
+  (cd "$BUILD" && nice -n 19 "$bin" ${FILTER:+"$FILTER"})
   rc=$?
   set -e
   # 77: a fixture-only binary found no fixtures (skipped).

@@ -41,6 +41,7 @@ class ConfigCheck {
   bool string(std::string&) { return value(); }
   bool binary(Json::binary_t&) { return value(); }
   bool start_object(std::size_t) {
+    if (frames_.size() >= kMaxDepth) return too_deep();
     frames_.push_back({true, "", 0, {}});
     return true;
   }
@@ -57,6 +58,7 @@ class ConfigCheck {
     return value();
   }
   bool start_array(std::size_t) {
+    if (frames_.size() >= kMaxDepth) return too_deep();
     frames_.push_back({false, "", 0, {}});
     return true;
   }
@@ -79,6 +81,13 @@ class ConfigCheck {
     size_t index;
     std::set<std::string> keys;
   };
+  // Merging `_base_` files and dropping `_delete_` markers recurse once per level, so a file
+  // nested 10^5 deep (a few hundred kB) would overflow the stack; real configs nest < 10 levels.
+  static constexpr size_t kMaxDepth = 100;
+  bool too_deep() {
+    return fail("values are nested more than " + std::to_string(kMaxDepth) + " levels deep (objects or arrays inside " +
+                "each other); a config never is, the file is corrupt");
+  }
   bool value() {
     if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
     return true;
@@ -126,8 +135,14 @@ Json parse_file(const std::string& path) {
 
 Json load_recursive(const fs::path& path, std::vector<std::string>& stack) {
   const std::string canon = fs::weakly_canonical(path).string();
-  for (const auto& s : stack)
-    if (s == canon) throw std::runtime_error(canon + ": \"_base_\" cycle (" + stack.front() + " -> ... -> " + canon + ")");
+  // The stack holds the files being loaded, outermost first: meeting one again is a cycle, named
+  // by the chain of files that closes it (each is one `_base_` of the one before).
+  for (size_t i = 0; i < stack.size(); ++i)
+    if (stack[i] == canon) {
+      std::string chain;
+      for (size_t j = i; j < stack.size(); ++j) chain += stack[j] + " -> ";
+      throw std::runtime_error(canon + ": \"_base_\" cycle: " + chain + canon + " (a config cannot be its own base)");
+    }
   if (!fs::exists(path)) {
     const std::string from = stack.empty() ? "" : " (a \"_base_\" of " + stack.back() + ")";
     throw std::runtime_error(path.string() + ": config file not found" + from);

@@ -18,6 +18,7 @@ namespace limoe::data {
 namespace {
 
 void check_image_side(const std::vector<uint8_t>& bytes, const std::string& path, const std::string& what);
+void check_image_complete(const std::vector<uint8_t>& bytes, const std::string& path, const std::string& what);
 
 // Decoding from our own byte buffer (instead of cv::imread) lets a missing file and an
 // undecodable one give different messages.
@@ -25,6 +26,7 @@ cv::Mat decode(const std::string& path, int flags, const std::string& what) {
   const std::vector<uint8_t> bytes = read_file_bytes(path, what);
   if (bytes.empty()) throw std::runtime_error(path + ": " + what + " is empty");
   check_image_side(bytes, path, what);
+  check_image_complete(bytes, path, what);
   cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<uint8_t*>(bytes.data()));
   cv::Mat img;
   try {
@@ -82,6 +84,28 @@ void check_image_side(const std::vector<uint8_t>& bytes, const std::string& path
                              " pixels; expected 1 to " + std::to_string(kMaxImageSide) + " per side");
 }
 
+// A cut-off file (an interrupted copy or download) still has a readable header, and libjpeg
+// decodes what is there and greys out the rest with only a warning on stderr. So a PNG must hold
+// its IEND chunk and a JPEG its end-of-image marker (FF D9) near the end: inside the entropy-coded
+// data a 0xFF byte is always followed by 0x00, so FF D9 is only ever the real marker. Trailing
+// bytes after the end (some cameras pad) are allowed up to kImageTailSearch.
+constexpr size_t kImageTailSearch = 4096;
+
+void check_image_complete(const std::vector<uint8_t>& bytes, const std::string& path, const std::string& what) {
+  static const uint8_t kPng[4] = {0x89, 'P', 'N', 'G'};
+  const bool png = bytes.size() >= 4 && std::memcmp(bytes.data(), kPng, 4) == 0;
+  const bool jpeg = bytes.size() >= 2 && bytes[0] == 0xFF && bytes[1] == 0xD8;
+  if (!png && !jpeg) return;  // imdecode says what is wrong
+  const uint8_t* end_mark = png ? reinterpret_cast<const uint8_t*>("IEND") : reinterpret_cast<const uint8_t*>("\xFF\xD9");
+  const size_t mark_size = png ? 4 : 2;
+  const size_t from = bytes.size() > kImageTailSearch ? bytes.size() - kImageTailSearch : 2;
+  const auto tail_begin = bytes.begin() + static_cast<std::ptrdiff_t>(from);
+  if (std::search(tail_begin, bytes.end(), end_mark, end_mark + mark_size) == bytes.end())
+    throw std::runtime_error(path + ": " + what + " is truncated (" + std::to_string(bytes.size()) + " bytes and no " +
+                             (png ? "PNG IEND chunk" : "JPEG end-of-image marker FF D9") +
+                             " at its end): the file was cut off; copy it again");
+}
+
 void encode_and_write(const std::string& path, const cv::Mat& img) {
   std::vector<uint8_t> out;
   if (!cv::imencode(".png", img, out)) throw std::runtime_error(path + ": PNG encoding failed");
@@ -123,7 +147,10 @@ at::Tensor read_mask_png(const std::string& path) {
 }
 
 ImageSize read_image_size(const std::string& path) {
-  return image_size_of_bytes(read_file_bytes(path, "image"), path);
+  const std::vector<uint8_t> bytes = read_file_bytes(path, "image");
+  const ImageSize size = image_size_of_bytes(bytes, path);
+  check_image_complete(bytes, path, "image");
+  return size;
 }
 
 void write_image_png(const std::string& path, const at::Tensor& rgb) {

@@ -22,7 +22,8 @@ struct ImageSize {
   int64_t height = 0;
 };
 
-// Size of a PNG or JPEG from its header, without decoding the pixels.
+// Size of a PNG or JPEG from its header, without decoding the pixels. Throws naming the file when
+// it is cut off (no PNG IEND chunk / JPEG end-of-image marker at its end), as read_image_rgb does.
 ImageSize read_image_size(const std::string& path);
 
 // rgb: [H, W, 3] uint8. Written atomically as PNG.

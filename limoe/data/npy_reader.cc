@@ -98,7 +98,9 @@ PointColumns read_npy_file(const std::string& path) {
   }
   const int64_t n = shape[0], c = shape[1];
   const size_t item = field_type_size(type);
-  const size_t need = static_cast<size_t>(n * c) * item, have = bytes.size() - start - header_len;
+  const size_t have = bytes.size() - start - header_len;
+  check_binary_point_count(n, static_cast<size_t>(c) * item, have, path, ".npy", "rows");  // before n * c can overflow
+  const size_t need = static_cast<size_t>(n * c) * item;
   if (have != need)
     throw std::runtime_error(path + ": " + (have < need ? "truncated" : "oversized") + " .npy: shape [" + std::to_string(n) +
                              ", " + std::to_string(c) + "] needs " + std::to_string(need) + " data bytes, the file holds " +

@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -155,6 +156,12 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
             k[r * 3 + c2] = row[c2].get<double>();
           }
         }
+        // A zero or garbled matrix would project every point to NaN or to one pixel without a word.
+        const bool finite = std::all_of(k.begin(), k.end(), [](double v) { return std::isfinite(v); });
+        if (!finite || !(k[0] > 0) || !(k[4] > 0) || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+          fail(w, "camera_intrinsic is not a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0 (got fx " +
+                      std::to_string(k[0]) + ", fy " + std::to_string(k[4]) + ", last row [" + std::to_string(k[6]) + ", " +
+                      std::to_string(k[7]) + ", " + std::to_string(k[8]) + "])");
         c.camera_intrinsic = k;
       }
       t.calibrated_sensors_.push_back(std::move(c));

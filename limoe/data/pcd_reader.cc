@@ -1,6 +1,7 @@
 // read_pcd_file(): the PCD header, then binary records or ASCII rows.
 #include "limoe/data/pcd_reader.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
@@ -79,10 +80,14 @@ PointColumns read_pcd_file(const std::string& path) {
     throw std::runtime_error(path + ": PCD header COUNT has " + std::to_string(counts.size()) + " entries for " +
                              std::to_string(names.size()) + " FIELDS");
   if (width < 0) throw std::runtime_error(path + ": PCD header has no WIDTH");
-  if (points < 0) points = width * height;
-  if (points != width * height)
+  int64_t cells = 0;  // WIDTH * HEIGHT, which can overflow for header values
+  if (__builtin_mul_overflow(width, height, &cells))
+    throw std::runtime_error(path + ": PCD header WIDTH " + std::to_string(width) + " * HEIGHT " + std::to_string(height) +
+                             " overflows a 64-bit point count");
+  if (points < 0) points = cells;
+  if (points != cells)
     throw std::runtime_error(path + ": PCD header POINTS " + std::to_string(points) + " != WIDTH * HEIGHT " +
-                             std::to_string(width * height));
+                             std::to_string(cells));
   std::vector<RecordField> fields(names.size());
   size_t record = 0, values_per_row = 0;
   for (size_t i = 0; i < names.size(); ++i) {
@@ -91,6 +96,13 @@ PointColumns read_pcd_file(const std::string& path) {
     if (types[i].size() != 1) throw std::runtime_error(path + ": PCD TYPE '" + types[i] + "' is not one of F, I, U");
     f.type = pcd_field_type(types[i][0], static_cast<size_t>(pcd_count(sizes[i], path, "SIZE")), path, f.name);
     f.count = counts.empty() ? 1 : static_cast<size_t>(pcd_count(counts[i], path, "COUNT"));
+    // A point of more than 2^20 values is no LiDAR record; bounding it keeps the sums below exact
+    // and the row buffer of an ASCII file small.
+    constexpr size_t kMaxValuesPerPoint = size_t{1} << 20;
+    if (f.count > kMaxValuesPerPoint || values_per_row + f.count > kMaxValuesPerPoint)
+      throw std::runtime_error(path + ": PCD field '" + f.name + "' has COUNT " + std::to_string(f.count) +
+                               ": the FIELDS would hold more than " + std::to_string(kMaxValuesPerPoint) +
+                               " values per point");
     f.offset = data_kind == "ascii" ? values_per_row : record;
     record += field_type_size(f.type) * f.count;
     values_per_row += f.count;
@@ -101,14 +113,12 @@ PointColumns read_pcd_file(const std::string& path) {
                              "or ascii (e.g. pcl_convert_pcd_ascii_binary " + path + " out.pcd 1)");
   if (data_kind == "binary") {
     const size_t have = bytes.size() - std::min(pos, bytes.size());
-    if (have < static_cast<size_t>(points) * record)
-      throw std::runtime_error(path + ": truncated PCD: header says " + std::to_string(points) + " points of " +
-                               std::to_string(record) + " bytes but the data holds " + std::to_string(have) +
-                               " bytes (" + std::to_string(have / std::max<size_t>(record, 1)) + " points)");
+    check_binary_point_count(points, record, have, path, "PCD");
     return gather_binary_records(bytes.data() + pos, points, record, fields, pick, false, path);
   }
   if (data_kind != "ascii")
     throw std::runtime_error(path + ": PCD DATA '" + data_kind + "' is none of ascii, binary, binary_compressed");
+  check_ascii_point_count(points, bytes.size() - std::min(pos, bytes.size()), path, "PCD");
   ColumnBuilder b(path, points, pick.intensity >= 0, pick.ring >= 0);
   const char* p = reinterpret_cast<const char*>(bytes.data()) + pos;
   const char* end = reinterpret_cast<const char*>(bytes.data()) + bytes.size();

@@ -1,6 +1,7 @@
 // read_ply_file(): the PLY header, then the vertex element in binary (either byte order) or ASCII.
 #include "limoe/data/ply_reader.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
@@ -116,17 +117,18 @@ PointColumns read_ply_file(const std::string& path) {
       for (int64_t r = 0; r < elements[i].count; ++r)
         if (!next_line(&line)) throw std::runtime_error(path + ": truncated PLY in element '" + elements[i].name + "'");
     } else {
+      check_binary_point_count(elements[i].count, elements[i].record, bytes.size() - std::min(pos, bytes.size()), path,
+                               "PLY element '" + elements[i].name + "'", "records");
       pos += static_cast<size_t>(elements[i].count) * elements[i].record;
     }
   }
   const int64_t n = v.count;
   if (!ascii) {
     const size_t have = pos <= bytes.size() ? bytes.size() - pos : 0;
-    if (have < static_cast<size_t>(n) * v.record)
-      throw std::runtime_error(path + ": truncated PLY: header says " + std::to_string(n) + " vertices of " +
-                               std::to_string(v.record) + " bytes but the data holds " + std::to_string(have) + " bytes");
+    check_binary_point_count(n, v.record, have, path, "PLY", "vertices");
     return gather_binary_records(bytes.data() + pos, n, v.record, v.properties, pick, big, path);
   }
+  check_ascii_point_count(n, bytes.size() - std::min(pos, bytes.size()), path, "PLY", "vertices");
   ColumnBuilder b(path, n, pick.intensity >= 0, pick.ring >= 0);
   std::vector<double> row(v.properties.size());
   for (int64_t i = 0; i < n; ++i) {

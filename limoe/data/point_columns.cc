@@ -7,7 +7,10 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
+
+#include "limoe/data/point_file.h"
 
 namespace limoe::data {
 namespace {
@@ -87,10 +90,14 @@ ColumnBuilder::ColumnBuilder(std::string path, int64_t n, bool has_intensity, bo
 void ColumnBuilder::set(int64_t i, double x, double y, double z, double intensity, double ring) {
   const double v[4] = {x, y, z, intensity};
   static const char* kNames[4] = {"x", "y", "z", "intensity"};
-  for (int k = 0; k < (intensity_ ? 4 : 3); ++k)
-    if (!std::isfinite(static_cast<float>(v[k])))
+  for (int k = 0; k < (intensity_ ? 4 : 3); ++k) {
+    // Checked on the double: converting a value beyond float's range to float is undefined.
+    if (!std::isfinite(v[k]) || std::fabs(v[k]) > std::numeric_limits<float>::max())
       throw std::runtime_error(path_ + ": point " + std::to_string(i) + " has " +
                                (std::isnan(v[k]) ? "NaN" : "an infinite or out-of-float-range value") + " in " + kNames[k]);
+    if (k < 3 && std::fabs(v[k]) > kMaxPointCoordinate)
+      throw std::runtime_error(far_point_message(path_, i, k, v[k], "the point file"));
+  }
   xyz_[3 * i] = static_cast<float>(x);
   xyz_[3 * i + 1] = static_cast<float>(y);
   xyz_[3 * i + 2] = static_cast<float>(z);
@@ -104,6 +111,25 @@ void ColumnBuilder::set(int64_t i, double x, double y, double z, double intensit
 }
 
 PointColumns ColumnBuilder::finish() { return std::move(out_); }
+
+void check_binary_point_count(int64_t n, size_t record_size, size_t have, const std::string& path, const std::string& what,
+                              const std::string& unit) {
+  // Compared by division: n * record_size can overflow for a header's count.
+  if (n < 0 || (record_size > 0 && static_cast<uint64_t>(n) > have / record_size))
+    throw std::runtime_error(path + ": truncated " + what + ": the header says " + std::to_string(n) + " " + unit + " of " +
+                             std::to_string(record_size) + " bytes but the data holds " + std::to_string(have) + " bytes (" +
+                             std::to_string(have / std::max<size_t>(record_size, 1)) + " " + unit + ")");
+}
+
+void check_ascii_point_count(int64_t n, size_t have, const std::string& path, const std::string& what, const std::string& unit) {
+  // A row takes at least two characters (a value and its newline; the last may end the file). A
+  // tighter bound would pre-empt the reader's own messages, which say which row falls short.
+  const uint64_t most = (static_cast<uint64_t>(have) + 1) / 2;
+  if (n < 0 || static_cast<uint64_t>(n) > most)
+    throw std::runtime_error(path + ": truncated " + what + ": the header says " + std::to_string(n) + " " + unit +
+                             " but the " + std::to_string(have) + " bytes of data can hold at most " + std::to_string(most) +
+                             " rows");
+}
 
 PointColumns gather_binary_records(const uint8_t* data, int64_t n, size_t record_size,
                                    const std::vector<RecordField>& fields, const ColumnPick& pick,

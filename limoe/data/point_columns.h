@@ -45,7 +45,8 @@ struct ColumnPick {
 };
 ColumnPick pick_columns(const std::vector<RecordField>& fields, const std::string& path);
 
-// Collects points one at a time and checks them: x, y, z and intensity finite, ring a
+// Collects points one at a time and checks them: x, y, z and intensity finite (and within float),
+// |x|, |y|, |z| <= kMaxPointCoordinate (point_file.h: the rule of every point reader), ring a
 // non-negative integer; an error names `path` and the point index.
 class ColumnBuilder {
  public:
@@ -60,6 +61,14 @@ class ColumnBuilder {
   float* intensity_ = nullptr;
   int64_t* ring_ = nullptr;
 };
+
+// Refuse a header's point count before anything is allocated for it: n binary records of
+// record_size bytes must fit in the `have` data bytes; n ASCII rows need at least two characters
+// each. The error names `path` and says "truncated <what>: the header says <n> <unit> ...".
+void check_binary_point_count(int64_t n, size_t record_size, size_t have, const std::string& path, const std::string& what,
+                              const std::string& unit = "points");
+void check_ascii_point_count(int64_t n, size_t have, const std::string& path, const std::string& what,
+                             const std::string& unit = "points");
 
 // Reads n binary records of record_size bytes from `data` (fields by byte offset).
 PointColumns gather_binary_records(const uint8_t* data, int64_t n, size_t record_size,

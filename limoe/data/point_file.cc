@@ -36,15 +36,18 @@ at::Tensor read_float_records(const std::string& path, int64_t floats_per_point,
   for (int64_t p = 0; p < n; ++p)
     for (int64_t f = 0; f < coordinate_fields; ++f) {
       const float value = v[p * floats_per_point + f];
-      if (std::fabs(value) > kMaxPointCoordinate) {
-        std::ostringstream text;
-        text << path << ": point " << p << " has " << "xyz"[f] << " = " << value << " in " << what
-             << "; expected |x|, |y|, |z| <= " << kMaxPointCoordinate
-             << " m (no LiDAR measures that far: the file is corrupt or not a point file)";
-        throw std::runtime_error(text.str());
-      }
+      if (std::fabs(value) > kMaxPointCoordinate)
+        throw std::runtime_error(far_point_message(path, p, static_cast<int>(f), value, what));
     }
   return out;
+}
+
+std::string far_point_message(const std::string& path, int64_t point, int axis, double value, const std::string& what) {
+  std::ostringstream text;
+  text << path << ": point " << point << " has " << "xyz"[axis] << " = " << value << " in " << what
+       << "; expected |x|, |y|, |z| <= " << kMaxPointCoordinate
+       << " m (no LiDAR measures that far: the file is corrupt or not a point file)";
+  return text.str();
 }
 
 at::Tensor read_semantic_kitti_labels(const std::string& path, int64_t expected_count) {

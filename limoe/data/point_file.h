@@ -14,6 +14,11 @@ namespace limoe::data {
 // the voxel hash (which packs +-65535 voxels per axis) as a coordinate it cannot hold.
 constexpr double kMaxPointCoordinate = 1e4;
 
+// The error for point `point` whose coordinate `axis` (0 x, 1 y, 2 z) is beyond
+// kMaxPointCoordinate: "<path>: point 3 has x = 1e+06 in <what>; expected |x|, |y|, |z| <= 10000 m
+// (...)". Every point reader (this one, .pcd, .ply, .npy) refuses such a file with it.
+std::string far_point_message(const std::string& path, int64_t point, int axis, double value, const std::string& what);
+
 // Reads `floats_per_point` float32 per point. Returns [N, floats_per_point] float32.
 // Throws naming the file when it is missing, its size is not a multiple of the record, a value
 // is NaN/Inf, or one of the first three fields (x, y, z) has |value| > kMaxPointCoordinate

@@ -250,6 +250,14 @@ limoe_tool_test(input_range_width_huge fail "model.backbone.range.width: expecte
 limoe_tool_test(input_range_width_zero fail "model.backbone.range.width: expected 1 to 16384 columns, got 0"
   models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/frnet.json --set model.backbone.range.width=0)
 # scans with FLT_MAX / 1e6 m / NaN coordinates and an empty scan given to infer: tool.error_no_backtrace
+limoe_tool_test(input_range_width_negative fail "model.backbone.range.width: expected 1 to 16384 columns, got -5"
+  models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/frnet.json --set model.backbone.range.width=-5)
+# inputs that were accepted without a word or reached a kernel (tests/tools/bad_input_tests.sh)
+foreach(case camera_cut zero_intrinsic eval_far infer_far_formats)
+  add_test(NAME tool.input_${case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_tests.sh $<TARGET_FILE:limoe_train>
+    ${REL}/bad_input ${case} ${EVD}/probe ${EVD}/data)
+endforeach()
+set_tests_properties(tool.input_eval_far tool.input_infer_far_formats PROPERTIES DEPENDS tool.eval_train)
 # --work-dir inside a data root; analyze / demo --out into a foreign folder
 limoe_tool_test(out_work_dir_in_data fail "--work-dir ${EVD}/data/run: is the input folder (or inside it) given by data.train.root"
   probe --config ${PROBE_CFG} -w ${EVD}/data/run --quiet --set init_from=null --set data.train.root=${EVD}/data

@@ -47,6 +47,51 @@ TEST_CASE("config errors name the file and the problem", "[config][errors]") {
   CHECK_THROWS_WITH(limoe::config::apply_override(cfg, "novalue"), Catch::Contains("key.path=value"));
 }
 
+// A `_base_` cycle of any length, a file its own base, and a cycle through another spelling of a
+// path are one clear error naming the files, not a recursion until the stack overflows (the
+// cases fuzz/fuzz_config starts from; docs/reliability.md section 8).
+TEST_CASE("_base_ cycles are an error naming the files, however they are spelled", "[config][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("config_base_cycle");
+  const std::string d = std::filesystem::weakly_canonical(dir).string() + "/";
+  write(dir / "self.json", R"({"_base_": ["self.json"], "x": 1})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "self.json").string()),
+                    Catch::Equals(d + "self.json: \"_base_\" cycle: " + d + "self.json -> " + d +
+                                  "self.json (a config cannot be its own base)"));
+  write(dir / "one.json", R"({"_base_": "sub/two.json"})");
+  write(dir / "sub/two.json", R"({"_base_": ["../three.json"]})");
+  write(dir / "three.json", R"({"_base_": "./sub/../one.json"})");
+  CHECK_THROWS_WITH(limoe::config::resolve_config((dir / "one.json").string(), {}),
+                    Catch::StartsWith(d + "one.json: \"_base_\" cycle: " + d + "one.json -> " + d + "sub/two.json -> " + d +
+                                      "three.json -> " + d + "one.json"));
+  // Entered from outside, the chain starts where the cycle does.
+  write(dir / "outside.json", R"({"_base_": "three.json"})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "outside.json").string()),
+                    Catch::StartsWith(d + "three.json: \"_base_\" cycle: " + d + "three.json -> " + d + "one.json -> " + d +
+                                      "sub/two.json -> " + d + "three.json"));
+  // A diamond (two bases sharing a base) is no cycle.
+  write(dir / "d_top.json", R"({"_base_": ["d_left.json", "d_right.json"]})");
+  write(dir / "d_left.json", R"({"_base_": "d_root.json", "l": 1})");
+  write(dir / "d_right.json", R"({"_base_": "d_root.json", "r": 2})");
+  write(dir / "d_root.json", R"({"root": 3})");
+  CHECK(limoe::config::load_config((dir / "d_top.json").string()) == nlohmann::json({{"root", 3}, {"l", 1}, {"r", 2}}));
+}
+
+TEST_CASE("a config nested deeper than any real one is refused before it is merged", "[config][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("config_deep");
+  const int depth = 100000;  // merge_into / _delete_ stripping recursed once per level: a stack overflow
+  std::string text;
+  for (int i = 0; i < depth; ++i) text += "{\"a\": ";
+  text += "1" + std::string(depth, '}');
+  write(dir / "deep.json", text);
+  write(dir / "top.json", R"({"_base_": "deep.json", "a": {"b": 2}})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "top.json").string()),
+                    Catch::Contains((dir / "deep.json").string()) && Catch::Contains("nested more than 100 levels deep"));
+  std::string ok;
+  for (int i = 0; i < 99; ++i) ok += "{\"a\": ";
+  write(dir / "ok.json", ok + "[1]" + std::string(99, '}'));
+  CHECK(limoe::config::load_config((dir / "ok.json").string()).is_object());
+}
+
 TEST_CASE("ConfigObject reads typed values and rejects unknown keys by JSON path", "[config][errors]") {
   nlohmann::json j = nlohmann::json::parse(R"({"model": {"width": 0.25, "widht": 3, "name": "frnet"}, "steps": "ten"})");
   limoe::config::ConfigObject root(j, "", "cfg.json");

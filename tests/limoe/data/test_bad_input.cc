@@ -6,6 +6,9 @@
 #include <filesystem>
 #include <limits>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
 #include "limoe/data/image_io.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/label_map.h"
@@ -135,14 +138,40 @@ TEST_CASE("bad input: a camera image larger than any camera is refused before de
   limoe::test::write_bytes(wide, png.data(), png.size());
   CHECK_THROWS_WITH(limoe::data::read_image_rgb(wide.string()),
                     Contains(wide.string()) && Contains("is 20000 x 10 pixels; expected 1 to 8192 per side"));
-  // 8192 x 8 is allowed by the bound: the same bytes then fail in the decoder, naming the file.
+  // 8192 x 8 is allowed by the bound: the same bytes then fail later (cut off: no IEND chunk), naming the file.
   const unsigned char edge[8] = {0, 0, 0x20, 0, 0, 0, 0, 8};
   std::string ok = png.substr(0, 16);
   ok.append(reinterpret_cast<const char*>(edge), 8);
   ok.append(64, '\0');
   const fs::path at_bound = dir / "edge.png";
   limoe::test::write_bytes(at_bound, ok.data(), ok.size());
-  CHECK_THROWS_WITH(limoe::data::read_image_rgb(at_bound.string()), Contains(at_bound.string()) && Contains("cannot decode"));
+  CHECK_THROWS_WITH(limoe::data::read_image_rgb(at_bound.string()), Contains(at_bound.string()) && Contains("truncated"));
+}
+
+// issue 18: a cut-off camera JPEG was decoded without a word (libjpeg greys out the missing rows
+// and only warns on stderr), and `inspect` read its size from the intact header.
+TEST_CASE("bad input: a cut-off camera JPEG or PNG is refused naming the file", "[data][errors][reliability]") {
+  const auto dir = limoe::test::scratch_dir("bad_cut_image");
+  cv::Mat img(48, 64, CV_8UC3);
+  cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
+  for (const std::string ext : {".jpg", ".png"}) {
+    std::vector<uint8_t> whole;
+    REQUIRE(cv::imencode(ext, img, whole));
+    const fs::path full = dir / ("full" + ext), cut = dir / ("cut" + ext), padded = dir / ("padded" + ext);
+    limoe::test::write_bytes(full, whole.data(), whole.size());
+    limoe::test::write_bytes(cut, whole.data(), whole.size() * 2 / 3);
+    std::vector<uint8_t> pad = whole;
+    pad.resize(whole.size() + 100, 0);  // bytes after the end marker, as some cameras write
+    limoe::test::write_bytes(padded, pad.data(), pad.size());
+    INFO(ext);
+    CHECK(limoe::data::read_image_rgb(full.string()).size(0) == 48);
+    CHECK(limoe::data::read_image_rgb(padded.string()).size(1) == 64);
+    CHECK(limoe::data::read_image_size(full.string()).width == 64);
+    const std::string marker = ext == ".jpg" ? "JPEG end-of-image marker" : "PNG IEND chunk";
+    CHECK_THROWS_WITH(limoe::data::read_image_rgb(cut.string()),
+                      Contains(cut.string()) && Contains("is truncated") && Contains(marker));
+    CHECK_THROWS_WITH(limoe::data::read_image_size(cut.string()), Contains(cut.string()) && Contains("is truncated"));
+  }
 }
 
 TEST_CASE("bad input: missing or broken calibration and camera files", "[data][errors]") {
@@ -237,6 +266,11 @@ TEST_CASE("bad input: malformed JSON tables", "[data][errors]") {
         "sensor_token 'ghost' not found");
   check("calibrated_sensor", R"([{"token": "c", "sensor_token": "sensor_cam", "translation": [0, 0, 0], "rotation": [1, 0, 0, 0],
         "camera_intrinsic": [[1, 0], [0, 1]]}])", "camera_intrinsic must be [] or a 3x3 array");
+  // issue 18: a zero intrinsic matrix was accepted (every point projected to NaN without a word).
+  check("calibrated_sensor", R"([{"token": "c", "sensor_token": "sensor_cam", "translation": [0, 0, 0], "rotation": [1, 0, 0, 0],
+        "camera_intrinsic": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}])", "camera_intrinsic is not a camera matrix");
+  check("calibrated_sensor", R"([{"token": "c", "sensor_token": "sensor_cam", "translation": [0, 0, 0], "rotation": [1, 0, 0, 0],
+        "camera_intrinsic": [[100, 0, 64], [0, -100, 32], [0, 0, 1]]}])", "fy -100.000000");
   check("lidarseg", R"([{"token": "s", "sample_data_token": "ghost", "filename": "f"}])", "sample_data_token 'ghost' not found");
   check("category", R"([{"token": "a", "name": "x", "index": 3}, {"token": "b", "name": "y", "index": 3}])", "index 3 appears twice");
   REQUIRE_NOTHROW(NuScenesDataset(o));

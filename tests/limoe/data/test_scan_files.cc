@@ -212,3 +212,94 @@ TEST_CASE("scan file names: formats by extension, stems, unknown extensions", "[
   CHECK_THROWS_WITH(read_scan_file("/tmp/x.las"), Contains("/tmp/x.las") && Contains(".npy"));
   CHECK_THROWS_WITH(read_scan_file("/no/such/file.pcd"), Contains("/no/such/file.pcd"));
 }
+
+namespace {
+
+// A version-1 .npy file with the given header dict and data bytes (no padding: the reader does
+// not require numpy's 64-byte alignment).
+std::string npy_by_hand(const std::string& dict, const std::string& data) {
+  const std::string header = dict + "\n";
+  std::string out = "\x93NUMPY\x01";
+  out += '\0';
+  put<uint16_t>(&out, static_cast<uint16_t>(header.size()));
+  return out + header + data;
+}
+
+}  // namespace
+
+// Found by fuzz/fuzz_pcd, fuzz_ply and fuzz_npy (docs/reliability.md section 8): a header count
+// whose product with the record size overflowed passed the size check (then a huge allocation, a
+// raw c10 message, or reads past the data), and WIDTH * HEIGHT overflowed a signed integer.
+TEST_CASE("scan file headers whose counts overflow are refused naming the file", "[data][scan_file][reliability]") {
+  using limoe::data::read_scan_file;
+  const fs::path dir = limoe::test::scratch_dir("scan_header_overflow");
+  std::string one;
+  for (int k = 0; k < 3; ++k) put<float>(&one, 1.0f);
+  // 2^62 points of 12 bytes: 2^62 * 12 wraps to 0 in 64 bits.
+  const std::string pcd_bin = write_file(
+      dir, "wrap.pcd",
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4611686018427387904\nHEIGHT 1\n"
+      "POINTS 4611686018427387904\nDATA binary\n" + one);
+  CHECK_THROWS_WITH(read_scan_file(pcd_bin), Contains(pcd_bin) && Contains("truncated PCD") &&
+                                                 Contains("4611686018427387904 points of 12 bytes") && Contains("holds 12 bytes"));
+  const std::string pcd_cells = write_file(
+      dir, "cells.pcd", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4611686018427387904\nHEIGHT 4\nDATA binary\n" + one);
+  CHECK_THROWS_WITH(read_scan_file(pcd_cells), Contains(pcd_cells) && Contains("overflows"));
+  const std::string pcd_ascii = write_file(dir, "ascii.pcd", pcd_header("x y z", "4 4 4", "F F F", "1 1 1", 1, "ascii") + "1 2 3\n");
+  std::string huge_ascii = pcd_header("x y z", "4 4 4", "F F F", "1 1 1", 1, "ascii");
+  huge_ascii.replace(huge_ascii.find("WIDTH 1"), 7, "WIDTH 1000000000000");
+  huge_ascii.replace(huge_ascii.find("POINTS 1"), 8, "POINTS 1000000000000");
+  const std::string pcd_many = write_file(dir, "many.pcd", huge_ascii + "1 2 3\n");
+  CHECK_THROWS_WITH(read_scan_file(pcd_many), Contains(pcd_many) && Contains("1000000000000 points") && Contains("at most 3 rows"));
+  const std::string pcd_count = write_file(
+      dir, "count.pcd", "FIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1099511627776\nWIDTH 1\nDATA ascii\n1 2 3\n");
+  CHECK_THROWS_WITH(read_scan_file(pcd_count), Contains(pcd_count) && Contains("'rgb'") && Contains("COUNT 1099511627776"));
+  CHECK(read_scan_file(pcd_ascii).num_points() == 1);  // the same header with an honest count reads
+
+  const std::string ply_head = "ply\nformat binary_little_endian 1.0\n";
+  const std::string ply_props = "property float x\nproperty float y\nproperty float z\n";
+  const std::string ply_wrap =
+      write_file(dir, "wrap.ply", ply_head + "element vertex 1537228672809129302\n" + ply_props + "end_header\n" + one);
+  CHECK_THROWS_WITH(read_scan_file(ply_wrap), Contains(ply_wrap) && Contains("truncated PLY") && Contains("1537228672809129302 vertices"));
+  const std::string ply_before = write_file(
+      dir, "before.ply",
+      ply_head + "element extra 1537228672809129302\nproperty float a\nproperty float b\nproperty float c\nelement vertex 1\n" +
+          ply_props + "end_header\n" + one);
+  CHECK_THROWS_WITH(read_scan_file(ply_before), Contains(ply_before) && Contains("PLY element 'extra'"));
+  const std::string ply_ascii = write_file(
+      dir, "ascii.ply", "ply\nformat ascii 1.0\nelement vertex 1000000000000\n" + ply_props + "end_header\n1 2 3\n");
+  CHECK_THROWS_WITH(read_scan_file(ply_ascii), Contains(ply_ascii) && Contains("1000000000000 vertices") && Contains("at most"));
+
+  // 3689348814741910324 rows of 5 float32: rows * 5 overflows int64, rows * 20 wraps to 16 bytes.
+  std::string sixteen;
+  for (int k = 0; k < 4; ++k) put<float>(&sixteen, 1.0f);
+  const std::string npy = write_file(
+      dir, "wrap.npy", npy_by_hand("{'descr': '<f4', 'fortran_order': False, 'shape': (3689348814741910324, 5), }", sixteen));
+  CHECK_THROWS_WITH(read_scan_file(npy), Contains(npy) && Contains("truncated .npy") && Contains("3689348814741910324 rows"));
+  const std::string npy_ok = write_file(
+      dir, "ok.npy", npy_by_hand("{'descr': '<f4', 'fortran_order': False, 'shape': (1, 4), }", sixteen));
+  CHECK(read_scan_file(npy_ok).num_points() == 1);
+}
+
+// The .bin reader's rule (point_file.h kMaxPointCoordinate) now holds for .pcd, .ply and .npy too:
+// 1e6 m, or a float64 beyond float's range (whose conversion to float was undefined behaviour,
+// found by fuzz/fuzz_ply under UBSan), refuses the file naming it and the point.
+TEST_CASE("pcd, ply and npy points beyond any LiDAR's range refuse the file", "[data][scan_file][reliability]") {
+  using limoe::data::read_scan_file;
+  const fs::path dir = limoe::test::scratch_dir("scan_far_points");
+  const std::string pcd =
+      write_file(dir, "far.pcd", pcd_header("x y z", "4 4 4", "F F F", "1 1 1", 2, "ascii") + "1 2 3\n1000000 0 0\n");
+  CHECK_THROWS_WITH(read_scan_file(pcd), Contains(pcd) && Contains("point 1 has x = 1e+06") && Contains("<= 10000 m"));
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+                    "property double z\nend_header\n";
+  put<double>(&ply, 1.0);
+  put<double>(&ply, 2.0);
+  put<double>(&ply, 1e300);
+  const std::string ply_path = write_file(dir, "far.ply", ply);
+  CHECK_THROWS_WITH(read_scan_file(ply_path), Contains(ply_path) && Contains("point 0") && Contains("out-of-float-range value in z"));
+  std::string far_z;
+  for (double v : {1.0, 2.0, -20000.0}) put<double>(&far_z, v);
+  const std::string npy = write_file(
+      dir, "far.npy", npy_by_hand("{'descr': '<f8', 'fortran_order': False, 'shape': (1, 3), }", far_z));
+  CHECK_THROWS_WITH(read_scan_file(npy), Contains(npy) && Contains("point 0 has z = -20000"));
+}
