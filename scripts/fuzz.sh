@@ -30,11 +30,14 @@ rm -rf "$WORK/seeds"
 "$PY" "$ROOT/scripts/fuzz_seeds.py" "$TARGET" "$WORK/seeds"
 
 # The readers are not bounded by the input size libFuzzer picks; 1 MiB covers every seed prefix.
-# Leaks are reported (LibTorch allocations freed at exit are not a leak of one input).
+# Leaks are reported, except those whose allocation stack passes through LibTorch and the other
+# uninstrumented libraries (scripts/lsan_suppressions.txt says which and why: LibTorch's zip
+# reader leaks its state when it refuses an archive).
 # One thread: the readers are serial, and ATen's OpenMP pool only spins against the other jobs.
 export OMP_NUM_THREADS=1
 export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_leaks=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$ROOT/scripts/lsan_suppressions.txt:print_suppressions=0}
 cd "$WORK/findings"
 set +e
 nice -n 19 "$BUILD/$TARGET" -max_total_time="$SECONDS_LIMIT" -runs="$RUNS" -max_len=1048576 \

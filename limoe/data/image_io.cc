@@ -149,6 +149,7 @@ at::Tensor read_mask_png(const std::string& path) {
 ImageSize read_image_size(const std::string& path) {
   const std::vector<uint8_t> bytes = read_file_bytes(path, "image");
   const ImageSize size = image_size_of_bytes(bytes, path);
+  check_image_side(bytes, path, "image");
   check_image_complete(bytes, path, "image");
   return size;
 }

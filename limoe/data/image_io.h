@@ -23,7 +23,8 @@ struct ImageSize {
 };
 
 // Size of a PNG or JPEG from its header, without decoding the pixels. Throws naming the file when
-// it is cut off (no PNG IEND chunk / JPEG end-of-image marker at its end), as read_image_rgb does.
+// it is cut off (no PNG IEND chunk / JPEG end-of-image marker at its end) or larger than any
+// camera (8192 pixels a side), as read_image_rgb does.
 ImageSize read_image_size(const std::string& path);
 
 // rgb: [H, W, 3] uint8. Written atomically as PNG.

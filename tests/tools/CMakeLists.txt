@@ -253,9 +253,9 @@ limoe_tool_test(input_range_width_zero fail "model.backbone.range.width: expecte
 limoe_tool_test(input_range_width_negative fail "model.backbone.range.width: expected 1 to 16384 columns, got -5"
   models --config ${PROJECT_SOURCE_DIR}/configs/_base_/models/frnet.json --set model.backbone.range.width=-5)
 # inputs that were accepted without a word or reached a kernel (tests/tools/bad_input_tests.sh)
-foreach(case camera_cut zero_intrinsic eval_far infer_far_formats)
+foreach(case camera_cut zero_intrinsic eval_far infer_far_formats pretrain_huge_image)
   add_test(NAME tool.input_${case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_tests.sh $<TARGET_FILE:limoe_train>
-    ${REL}/bad_input ${case} ${EVD}/probe ${EVD}/data)
+    ${REL}/bad_input ${case} ${EVD}/probe ${EVD}/data ${PROJECT_SOURCE_DIR}/configs/pretrain_minkunet34-tiny_slidr-tiny_synthetic.json)
 endforeach()
 set_tests_properties(tool.input_eval_far tool.input_infer_far_formats PROPERTIES DEPENDS tool.eval_train)
 # --work-dir inside a data root; analyze / demo --out into a foreign folder

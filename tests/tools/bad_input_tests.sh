@@ -5,9 +5,11 @@
 #   zero_intrinsic    inspect on a set whose calibrated_sensor.json has an all-zero camera_intrinsic
 #   eval_far          eval on a KITTI-layout set with a scan point at FLT_MAX (the reader refuses it)
 #   infer_far_formats infer on .npy / .ply / .pcd scans with a point 10^6 m away
+#   pretrain_huge_image  pretrain on a set whose front camera images claim 20000 x 10 pixels
 # usage: bad_input_tests.sh <limoe_train> <scratch folder> <case> [checkpoint] [kitti data folder]
+#        [pretrain config]
 set -u
-BIN=$1 DIR=$2 CASE=$3 CKPT=${4:-} DATA=${5:-}
+BIN=$1 DIR=$2 CASE=$3 CKPT=${4:-} DATA=${5:-} PRETRAIN_CFG=${6:-}
 PY=/usr/bin/python3
 rm -rf "$DIR/$CASE"
 mkdir -p "$DIR/$CASE"
@@ -22,8 +24,8 @@ expect_error() {  # expect_error <text the message must hold> <command...>
   grep -qE "frame #0|Exception raised from" <<<"$out" && { echo "FAIL: a C++ backtrace leaked"; exit 1; }
 }
 
-gen_nuscenes() {
-  "$BIN" generate --out "$W/set" --scans 1 --layout nuscenes --cameras 1 --azimuth-steps 240 >/dev/null ||
+gen_nuscenes() {  # gen_nuscenes [cameras]
+  "$BIN" generate --out "$W/set" --scans 1 --layout nuscenes --cameras "${1:-1}" --azimuth-steps 240 >/dev/null ||
     { echo "FAIL: generate"; exit 1; }
   "$BIN" inspect "$W/set" >/dev/null || { echo "FAIL: the intact set does not inspect"; exit 1; }
 }
@@ -85,6 +87,21 @@ PYEOF
       expect_error "limoe_train infer: $W/$fmt/000000.$fmt: point 2 has x = 1e+06" \
         "$BIN" infer --checkpoint "$CKPT" --input "$W/$fmt" --out "$W/pred_$fmt"
     done
+    ;;
+  pretrain_huge_image)
+    gen_nuscenes 6
+    # A PNG signature and an IHDR chunk claiming 20000 x 10 pixels, then the rest of a real PNG
+    # file's length of zeros: the header is all the reader may look at before refusing it.
+    img=$(find "$W/set/samples/CAM_FRONT" -name '*.png' ! -name '*.mask.png' | head -1)
+    "$PY" -c '
+import struct, sys
+head = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + struct.pack(">II", 20000, 10)
+open(sys.argv[1], "wb").write(head + bytes(256))' "$img"
+    # (through the data loader: "limoe_train pretrain: data loader: building batch 0 ... failed: <file>: ...")
+    expect_error "$img: image is 20000 x 10 pixels; expected 1 to 8192 per side" \
+      "$BIN" pretrain --config "$PRETRAIN_CFG" -w "$W/run" --quiet --set init_from=null --set data.train.root="$W/set" \
+      --set data.val=null --set train.num_workers=0 --set train.batch_size=1 --set train.max_steps=1
+    grep -q "^limoe_train pretrain: " <<<"$out" || { echo "FAIL: no 'limoe_train pretrain: ' paragraph"; exit 1; }
     ;;
   *) echo "bad_input_tests.sh: unknown case $CASE"; exit 2 ;;
 esac

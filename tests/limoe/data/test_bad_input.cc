@@ -138,6 +138,8 @@ TEST_CASE("bad input: a camera image larger than any camera is refused before de
   limoe::test::write_bytes(wide, png.data(), png.size());
   CHECK_THROWS_WITH(limoe::data::read_image_rgb(wide.string()),
                     Contains(wide.string()) && Contains("is 20000 x 10 pixels; expected 1 to 8192 per side"));
+  // The size probe (inspect, and datasets read without pixels) refuses it too.
+  CHECK_THROWS_WITH(limoe::data::read_image_size(wide.string()), Contains(wide.string()) && Contains("is 20000 x 10 pixels"));
   // 8192 x 8 is allowed by the bound: the same bytes then fail later (cut off: no IEND chunk), naming the file.
   const unsigned char edge[8] = {0, 0, 0x20, 0, 0, 0, 0, 8};
   std::string ok = png.substr(0, 16);
