@@ -60,10 +60,12 @@ for t in $TARGETS; do
   [ -n "$bin" ] || { echo "sanitize.sh: no binary $t in $BUILD" >&2; status=1; continue; }
   echo "sanitize.sh: running $bin ${FILTER:-(all cases)}"
   set +e
+  start=$SECONDS
   (cd "$BUILD" && nice -n 19 "$bin" ${FILTER:+"$FILTER"})
   rc=$?
   set -e
   # 77: a fixture-only binary found no fixtures (skipped).
-  if [ $rc -ne 0 ] && [ $rc -ne 77 ]; then echo "sanitize.sh: $t FAILED (exit $rc)"; status=1; fi
+  if [ $rc -ne 0 ] && [ $rc -ne 77 ]; then echo "sanitize.sh: $t FAILED (exit $rc)"; status=1;
+  else echo "sanitize.sh: $t passed (exit $rc) in $((SECONDS - start)) s"; fi
 done
 exit $status
