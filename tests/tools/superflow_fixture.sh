@@ -69,7 +69,7 @@ for name, rows in [("sensor", sensor), ("calibrated_sensor", cs), ("ego_pose", e
     json.dump(rows, open(os.path.join(tables, name + ".json"), "w"))
 PY
 log=$("$tool" --threads 2 pretrain -c "$cfg" -w "$out/run" \
-  --set data.train.root="$out/nus" --set data.train.version=v1.0-mini --set 'data.train.split_file=""' \
+  --set data.train.root="$out/nus" --set data.train.version=v1.0-mini --set 'data.train.split=""' \
   --set data.val=null \
   --set 'model.image_encoder={"type": "small_cnn", "width": 0.25, "blocks": 1, "feature_dim": 32}' \
   --set model.backbone.width=0.125 --set 'model.backbone.encoder_blocks=[1,1,1,1]' \
