@@ -2,8 +2,10 @@
 #include "stages/registry.h"
 
 #include <filesystem>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
@@ -30,11 +32,47 @@ class BuildLogHook : public Hook {
   const std::vector<std::string>& lines_;
 };
 
-nlohmann::json run_pretrain(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
+// Every stage reads the engine's section and its own strictly (a key left over is an error naming it).
+template <class Config>
+struct StageConfig {
+  EngineConfig engine;
+  Config stage;
+};
+
+template <class Config, class Read>
+StageConfig<Config> read_stage_config(const nlohmann::json& config, const std::string& source, Read read) {
   config::ConfigObject root(config, "", source);
-  const EngineConfig engine = EngineConfig::read(root);
-  PretrainConfig cfg = PretrainConfig::read(root);
+  EngineConfig engine = EngineConfig::read(root);
+  Config stage = read(root);
   root.finish();
+  return {std::move(engine), std::move(stage)};
+}
+
+// The validation hook and the best-checkpoint hook that keeps the best record it produced.
+template <class EvalHook, class Task>
+std::shared_ptr<EvalHook> add_eval_hooks(Trainer& trainer, Task& task) {
+  auto eval = std::make_shared<EvalHook>(task);
+  trainer.add_hook(eval);
+  trainer.add_hook(std::make_shared<BestCheckpointHook>([eval] { return eval->last(); }));
+  return eval;
+}
+
+// Trains, then returns the last validation record (null, said in the log, when there was no data.val).
+template <class EvalHook>
+nlohmann::json train_and_report(Trainer& trainer, const EvalHook& eval) {
+  trainer.train();
+  if (trainer.is_lead() && eval.last().is_null()) trainer.log("no data.val: nothing evaluated");
+  return eval.last();
+}
+
+std::string joined_with_plus(const std::vector<std::string>& names) {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : " + ") + n;
+  return s;
+}
+
+nlohmann::json run_pretrain(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
+  const auto [engine, cfg] = read_stage_config<PretrainConfig>(config, source, &PretrainConfig::read);
   PretrainTask task(cfg);
   Trainer trainer(task, engine, options);
   if (cfg.image_encoder.value("type", "") == "small_cnn" && !engine.init_from)
@@ -51,10 +89,7 @@ nlohmann::json run_pretrain(const nlohmann::json& config, const std::string& sou
 }
 
 nlohmann::json run_pretrain_2d(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
-  config::ConfigObject root(config, "", source);
-  const EngineConfig engine = EngineConfig::read(root);
-  Pretrain2dConfig cfg = Pretrain2dConfig::read(root);
-  root.finish();
+  const auto [engine, cfg] = read_stage_config<Pretrain2dConfig>(config, source, &Pretrain2dConfig::read);
   Pretrain2dTask task(cfg);
   Trainer trainer(task, engine, options);
   trainer.train();
@@ -79,21 +114,15 @@ nlohmann::json run_pretrain_2d(const nlohmann::json& config, const std::string& 
 
 nlohmann::json run_segmentation(const nlohmann::json& config, const std::string& source, const RunOptions& options,
                                 SegmentationMode mode) {
-  config::ConfigObject root(config, "", source);
-  const EngineConfig engine = EngineConfig::read(root);
-  SegmentationConfig cfg = SegmentationConfig::read(root, mode);
-  root.finish();
+  const auto read_for_mode = [mode](config::ConfigObject& root) { return SegmentationConfig::read(root, mode); };
+  const auto [engine, cfg] = read_stage_config<SegmentationConfig>(config, source, read_for_mode);
   SegmentationTask task(cfg);
   Trainer trainer(task, engine, options);
-  auto eval = std::make_shared<SegmentationEvalHook>(task);
-  trainer.add_hook(eval);
-  trainer.add_hook(std::make_shared<BestCheckpointHook>([eval] { return eval->last(); }));
+  const auto eval = add_eval_hooks<SegmentationEvalHook>(trainer, task);
   trainer.log(to_string(mode) + ": " + std::to_string(task.dataset_size()) + " labelled scans, " +
               std::to_string(task.num_classes()) + " classes, backbone " +
               (engine.init_from ? "from " + engine.init_from->path : std::string("randomly initialised")));
-  trainer.train();
-  if (trainer.is_lead() && eval->last().is_null()) trainer.log("no data.val: nothing evaluated");
-  return eval->last();
+  return train_and_report(trainer, *eval);
 }
 
 nlohmann::json run_probe(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
@@ -105,41 +134,28 @@ nlohmann::json run_finetune(const nlohmann::json& config, const std::string& sou
 }
 
 nlohmann::json run_cml(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
-  config::ConfigObject root(config, "", source);
-  const EngineConfig engine = EngineConfig::read(root);
-  CmlConfig cfg = CmlConfig::read(root);
-  root.finish();
+  const auto [engine, cfg] = read_stage_config<CmlConfig>(config, source, &CmlConfig::read);
   CmlTask task(cfg);
   Trainer trainer(task, engine, options);
   trainer.add_hook(std::make_shared<BuildLogHook>(task.build_log()));
   trainer.add_hook(std::make_shared<CmlLoadingHook>(task));
-  std::string experts;
-  for (const auto& n : cfg.expert_names()) experts += (experts.empty() ? "" : " + ") + n;
   trainer.log("cml: " + std::to_string(task.dataset_size()) + " scans from " + cfg.train_data.spec.root + "; experts " +
-              experts + " (" + to_string(cfg.moe.strategy()) + "), student " + cfg.student.name);
+              joined_with_plus(cfg.expert_names()) + " (" + to_string(cfg.moe.strategy()) + "), student " +
+              cfg.student.name);
   trainer.train();
   trainer.log("done: " + trainer.checkpoint_dir() + "/last.ckpt (later stages load \"student.backbone.\")");
   return nullptr;
 }
 
 nlohmann::json run_sms(const nlohmann::json& config, const std::string& source, const RunOptions& options) {
-  config::ConfigObject root(config, "", source);
-  const EngineConfig engine = EngineConfig::read(root);
-  SmsConfig cfg = SmsConfig::read(root);
-  root.finish();
+  const auto [engine, cfg] = read_stage_config<SmsConfig>(config, source, &SmsConfig::read);
   SmsTask task(cfg);
   Trainer trainer(task, engine, options);
   trainer.add_hook(std::make_shared<BuildLogHook>(task.build_log()));
-  auto eval = std::make_shared<SmsEvalHook>(task);
-  trainer.add_hook(eval);
-  trainer.add_hook(std::make_shared<BestCheckpointHook>([eval] { return eval->last(); }));
-  std::string nets;
-  for (const auto& n : cfg.net_names()) nets += (nets.empty() ? "" : " + ") + n;
+  const auto eval = add_eval_hooks<SmsEvalHook>(trainer, task);
   trainer.log("sms: " + std::to_string(task.dataset_size()) + " labelled scans, " + std::to_string(task.num_classes()) +
-              " classes; nets " + nets + " (" + to_string(cfg.moe.strategy()) + ")");
-  trainer.train();
-  if (trainer.is_lead() && eval->last().is_null()) trainer.log("no data.val: nothing evaluated");
-  return eval->last();
+              " classes; nets " + joined_with_plus(cfg.net_names()) + " (" + to_string(cfg.moe.strategy()) + ")");
+  return train_and_report(trainer, *eval);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // Confusion-matrix JSON, the training-time evaluation loop and the eval.json / eval.jsonl records.
 #include "stages/common/eval_record.h"
 
+#include <utility>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -73,5 +75,17 @@ nlohmann::json write_eval_record(const Trainer& t, nlohmann::json j, const std::
   io::write_text_atomically(jsonl.string(), lines);
   return j;
 }
+
+void ValidationHook::run(Trainer& t, const std::string& when) {
+  if (!t.is_lead() || !has_val_data_ || t.step() == last_step_) return;
+  last_step_ = t.step();
+  if (auto record = evaluate(t, when)) last_ = std::move(*record);
+}
+
+void ValidationHook::after_epoch(Trainer& t) {
+  if (eval_due_after_epoch(t, eval_every_)) run(t, "epoch");
+}
+
+void ValidationHook::after_train(Trainer& t) { run(t, "end"); }
 
 }  // namespace limoe::stages

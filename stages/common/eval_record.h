@@ -1,5 +1,6 @@
 // What the evaluations share: the JSON of a confusion matrix's metrics, the scan loop of the
-// training-time evaluations (probe / finetune, SMS) and the eval.json / eval.jsonl records they write.
+// training-time evaluations (probe / finetune, SMS), the eval.json / eval.jsonl records they write
+// and the hook that decides when they run.
 // Not for: the metric formulas (limoe/metrics/confusion.h) or the checkpoint runner (evaluate.h).
 #pragma once
 
@@ -9,6 +10,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,5 +45,30 @@ bool eval_due_after_epoch(const Trainer& t, int64_t every);
 // last evaluation) and appended to <work_dir>/eval.jsonl (all of them), both atomically.
 nlohmann::json write_eval_record(const Trainer& t, nlohmann::json metrics, const std::string& when,
                                  const std::string& mode);
+
+// The training-time validation of a stage with data.val (probe / finetune, SMS): evaluates after
+// every `eval_every`-th epoch (eval_due_after_epoch) and at the end, on the lead rank only, at
+// most once per step, and keeps the last record (null until one ran) for the best-checkpoint hook.
+class ValidationHook : public Hook {
+ public:
+  // has_val_data: the stage has data.val (else the hook never evaluates); eval_every: its
+  // eval_every setting (0 = only at the end).
+  ValidationHook(bool has_val_data, int64_t eval_every) : has_val_data_(has_val_data), eval_every_(eval_every) {}
+  void after_epoch(Trainer& t) override;
+  void after_train(Trainer& t) override;
+  const nlohmann::json& last() const { return last_; }
+
+ protected:
+  // One evaluation (`when`: "epoch" or "end"): writes its record, logs it and returns it; nullopt
+  // when there was nothing to evaluate (last() keeps the previous record).
+  virtual std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) = 0;
+
+ private:
+  void run(Trainer& t, const std::string& when);
+  const bool has_val_data_;
+  const int64_t eval_every_;
+  nlohmann::json last_;
+  int64_t last_step_ = -1;
+};
 
 }  // namespace limoe::stages

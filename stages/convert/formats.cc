@@ -10,22 +10,44 @@ namespace {
 
 constexpr Layout kKernel = Layout::kTorchsparseKernel;
 
-// One of our SparseBasicBlocks at `ours` (regex text ending in "\\.") as mmdet3d's
-// TorchSparseBasicBlock at `up` (format text ending in "."): net = [conv, BN, ReLU, conv, BN],
-// downsample = [conv1x1, BN].
-void add_basic_block(std::vector<KeyRule>& r, const std::string& ours, const std::string& up) {
-  r.push_back(rule(ours + "conv1\\.weight", up + "net.0.kernel", kKernel));
-  r.push_back(rule(ours + "bn1\\.bn\\.(\\w+)", up + "net.1.$N"));
-  r.push_back(rule(ours + "conv2\\.weight", up + "net.3.kernel", kKernel));
-  r.push_back(rule(ours + "bn2\\.bn\\.(\\w+)", up + "net.4.$N"));
-  r.push_back(rule(ours + "down_conv\\.weight", up + "downsample.0.kernel", kKernel));
-  r.push_back(rule(ours + "down_bn\\.bn\\.(\\w+)", up + "downsample.1.$N"));
+// Upstream's names (format text, no trailing ".") of the children of a ConvModule (conv, norm) and
+// of a basic block (conv1, norm1, conv2, norm2, downsample conv, downsample norm).
+struct ConvModuleNames {
+  const char* conv;
+  const char* norm;
+};
+struct BlockNames {
+  const char* conv1;
+  const char* norm1;
+  const char* conv2;
+  const char* norm2;
+  const char* down_conv;
+  const char* down_norm;
+};
+// mmdet3d's TorchSparseConvModule (net = [conv, BN, ReLU]) and TorchSparseBasicBlock
+// (net = [conv, BN, ReLU, conv, BN], downsample = [conv1x1, BN]).
+constexpr ConvModuleNames kMmdet3dConvModule{"net.0", "net.1"};
+constexpr BlockNames kMmdet3dBlock{"net.0", "net.1", "net.3", "net.4", "downsample.0", "downsample.1"};
+// LiMoE / SuperFlow stage 1: ConvModule = {conv, norm}, block = {conv1, norm1, conv2, norm2, downsample.{conv, norm}}.
+constexpr ConvModuleNames kLimoeConvModule{"conv", "norm"};
+constexpr BlockNames kLimoeBlock{"conv1", "norm1", "conv2", "norm2", "downsample.conv", "downsample.norm"};
+
+// Our SparseConvBlock (conv, norm) at `ours` (regex text ending in "\\.") as upstream's module at
+// `up` (format text ending in ".").
+void add_conv_module(std::vector<KeyRule>& r, const std::string& ours, const std::string& up,
+                     const ConvModuleNames& n) {
+  r.push_back(rule(ours + "conv\\.weight", up + n.conv + ".kernel", kKernel));
+  r.push_back(rule(ours + "norm\\.bn\\.(\\w+)", up + n.norm + ".$N"));
 }
 
-// Our SparseConvBlock (conv, norm) as TorchSparseConvModule (net = [conv, BN, ReLU]).
-void add_conv_module(std::vector<KeyRule>& r, const std::string& ours, const std::string& up) {
-  r.push_back(rule(ours + "conv\\.weight", up + "net.0.kernel", kKernel));
-  r.push_back(rule(ours + "norm\\.bn\\.(\\w+)", up + "net.1.$N"));
+// One of our SparseBasicBlocks at `ours` as upstream's block at `up`.
+void add_basic_block(std::vector<KeyRule>& r, const std::string& ours, const std::string& up, const BlockNames& n) {
+  r.push_back(rule(ours + "conv1\\.weight", up + n.conv1 + ".kernel", kKernel));
+  r.push_back(rule(ours + "bn1\\.bn\\.(\\w+)", up + n.norm1 + ".$N"));
+  r.push_back(rule(ours + "conv2\\.weight", up + n.conv2 + ".kernel", kKernel));
+  r.push_back(rule(ours + "bn2\\.bn\\.(\\w+)", up + n.norm2 + ".$N"));
+  r.push_back(rule(ours + "down_conv\\.weight", up + n.down_conv + ".kernel", kKernel));
+  r.push_back(rule(ours + "down_bn\\.bn\\.(\\w+)", up + n.down_norm + ".$N"));
 }
 
 // "$N" in the formats above stands for the last capture group; fix the numbers per rule.
@@ -42,11 +64,13 @@ void number_groups(std::vector<KeyRule>& rules) {
 // blocks), decoder[i] = ModuleList([transposed module, Sequential(blocks)]); decode_head.conv_seg.
 std::vector<KeyRule> mmdet3d_unet_rules() {
   std::vector<KeyRule> r;
-  add_conv_module(r, "backbone\\.stem\\.(\\d+)\\.", "backbone.conv_input.$1.");
-  add_conv_module(r, "backbone\\.encoder\\.(\\d+)\\.0\\.", "backbone.encoder.$1.0.");
-  add_basic_block(r, "backbone\\.encoder\\.(\\d+)\\.(\\d+)\\.", "backbone.encoder.$1.$2.");
-  add_conv_module(r, "backbone\\.decoder\\.(\\d+)\\.up\\.", "backbone.decoder.$1.0.");
-  add_basic_block(r, "backbone\\.decoder\\.(\\d+)\\.blocks\\.(\\d+)\\.", "backbone.decoder.$1.1.$2.");
+  const auto& cm = kMmdet3dConvModule;
+  const auto& b = kMmdet3dBlock;
+  add_conv_module(r, "backbone\\.stem\\.(\\d+)\\.", "backbone.conv_input.$1.", cm);
+  add_conv_module(r, "backbone\\.encoder\\.(\\d+)\\.0\\.", "backbone.encoder.$1.0.", cm);
+  add_basic_block(r, "backbone\\.encoder\\.(\\d+)\\.(\\d+)\\.", "backbone.encoder.$1.$2.", b);
+  add_conv_module(r, "backbone\\.decoder\\.(\\d+)\\.up\\.", "backbone.decoder.$1.0.", cm);
+  add_basic_block(r, "backbone\\.decoder\\.(\\d+)\\.blocks\\.(\\d+)\\.", "backbone.decoder.$1.1.$2.", b);
   r.push_back(rule("backbone\\.point_transforms\\.(\\d+)\\.(\\d+)\\.(\\w+)", "backbone.point_transforms.$1.$2.$3"));
   r.push_back(rule("backbone\\.head\\.(weight|bias)", "decode_head.conv_seg.$1"));
   // A fine-tuned segmentor of ours keeps its Linear classifier beside the backbone (export only).
@@ -102,22 +126,13 @@ std::vector<KeyRule> frnet_rules() {
 }
 
 // LiMoE / SuperFlow stage 1: backbone_3d.conv0 (stem), conv1-4 (k2s2 downs), block1-4 (encoder
-// blocks), conv5-8 (transposed ups), block5-8 (decoder blocks); ConvModule = {conv, norm}, block =
-// {conv1, norm1, conv2, norm2, downsample.{conv, norm}}; head_3d.conv_seg = the 64-D projection.
+// blocks), conv5-8 (transposed ups), block5-8 (decoder blocks); head_3d.conv_seg = the 64-D projection.
 std::vector<KeyRule> limoe_stage1_rules() {
   std::vector<KeyRule> r;
   auto conv_module = [&](const std::string& ours, const std::string& up) {
-    r.push_back(rule(ours + "conv\\.weight", up + "conv.kernel", kKernel));
-    r.push_back(rule(ours + "norm\\.bn\\.(\\w+)", up + "norm.$N"));
+    add_conv_module(r, ours, up, kLimoeConvModule);
   };
-  auto block = [&](const std::string& ours, const std::string& up) {
-    r.push_back(rule(ours + "conv1\\.weight", up + "conv1.kernel", kKernel));
-    r.push_back(rule(ours + "bn1\\.bn\\.(\\w+)", up + "norm1.$N"));
-    r.push_back(rule(ours + "conv2\\.weight", up + "conv2.kernel", kKernel));
-    r.push_back(rule(ours + "bn2\\.bn\\.(\\w+)", up + "norm2.$N"));
-    r.push_back(rule(ours + "down_conv\\.weight", up + "downsample.conv.kernel", kKernel));
-    r.push_back(rule(ours + "down_bn\\.bn\\.(\\w+)", up + "downsample.norm.$N"));
-  };
+  auto block = [&](const std::string& ours, const std::string& up) { add_basic_block(r, ours, up, kLimoeBlock); };
   conv_module("backbone\\.stem\\.(\\d+)\\.", "backbone_3d.conv0.$1.");
   for (int l = 0; l < 4; ++l) {
     const std::string ls = std::to_string(l);
@@ -135,30 +150,27 @@ std::vector<KeyRule> limoe_stage1_rules() {
   return r;
 }
 
+// An mmdet3d MinkUNet-family segmentor (19 SemanticKITTI / 16 nuScenes classes) for our net `net`.
+UpstreamFormat mmdet3d_unet_format(const std::string& net, const std::string& description) {
+  UpstreamFormat m;
+  m.name = "mmdet3d-" + net;
+  m.net_types = {net};
+  m.description = description;
+  m.variants = {{"semantickitti", 19, "mmdet3d-" + net + "_semantickitti.json", "semantickitti", ""},
+                {"nuscenes", 16, "mmdet3d-" + net + "_nuscenes.json", "nuscenes", ""}};
+  m.head_key = "decode_head.conv_seg.weight";
+  m.rules = mmdet3d_unet_rules();
+  return m;
+}
+
 std::vector<UpstreamFormat> build_formats() {
   std::vector<UpstreamFormat> f;
-  {
-    UpstreamFormat m;
-    m.name = "mmdet3d-minkunet34";
-    m.net_types = {"minkunet34"};
-    m.description = "mmdetection3d v1.x MinkUNet-34 w32, torchsparse backend (MinkUNetBackbone + MinkUNetHead)";
-    m.variants = {{"semantickitti", 19, "mmdet3d-minkunet34_semantickitti.json", "semantickitti", ""},
-                  {"nuscenes", 16, "mmdet3d-minkunet34_nuscenes.json", "nuscenes", ""}};
-    m.head_key = "decode_head.conv_seg.weight";
-    m.rules = mmdet3d_unet_rules();
-    f.push_back(std::move(m));
-  }
-  {
-    UpstreamFormat m;
-    m.name = "mmdet3d-spvcnn34";
-    m.net_types = {"spvcnn34"};
-    m.description = "mmdetection3d v1.x SPVCNN w32 (SPVCNNBackbone: MinkUNet-34 + point transforms, MinkUNetHead)";
-    m.variants = {{"semantickitti", 19, "mmdet3d-spvcnn34_semantickitti.json", "semantickitti", ""},
-                  {"nuscenes", 16, "mmdet3d-spvcnn34_nuscenes.json", "nuscenes", ""}};
-    m.head_key = "decode_head.conv_seg.weight";
-    m.rules = mmdet3d_unet_rules();
-    f.push_back(std::move(m));
-  }
+  f.push_back(mmdet3d_unet_format("minkunet34",
+                                   "mmdetection3d v1.x MinkUNet-34 w32, torchsparse backend (MinkUNetBackbone + "
+                                   "MinkUNetHead)"));
+  f.push_back(mmdet3d_unet_format("spvcnn34",
+                                   "mmdetection3d v1.x SPVCNN w32 (SPVCNNBackbone: MinkUNet-34 + point transforms, "
+                                   "MinkUNetHead)"));
   {
     UpstreamFormat m;
     m.name = "frnet";
@@ -182,7 +194,8 @@ std::vector<UpstreamFormat> build_formats() {
     m.net_types = {"minkunet34", "spvcnn34"};
     m.description = "official LiMoE / SuperFlow stage-1 MinkUNet-34 or SPVCNN (backbone_3d + head_3d; for init_from)";
     m.backbone_only = true;
-    m.variants = {{"nuscenes", 0, "limoe-stage1-spvcnn34_nuscenes.json", "nuscenes", "backbone_3d.point_transforms.0.0.weight"},
+    m.variants = {{"nuscenes", 0, "limoe-stage1-spvcnn34_nuscenes.json", "nuscenes",
+                   "backbone_3d.point_transforms.0.0.weight"},
                   {"nuscenes", 0, "limoe-stage1-minkunet34_nuscenes.json", "nuscenes", ""}};
     m.probe_key = "backbone_3d.conv0.0.conv.kernel";
     m.rules = limoe_stage1_rules();

@@ -44,15 +44,12 @@ class ScriptWriter {
 
   // The body written so far (each line indented by 4 spaces per level plus `base_indent`).
   std::string body(int base_indent = 1) const;
-  void clear_body() { lines_.clear(); }
 
   // A model with bf16 layers (backbones/precision.h): each layer's input is cast to its
   // weight's dtype and the float32-only ops get float32 inputs (stages/export/script_nets.cc).
   void set_mixed_precision(bool on) { mixed_precision_ = on; }
   bool mixed_precision() const { return mixed_precision_; }
 
-  // Number of tensors registered (parameters + buffers).
-  int64_t num_tensors() const { return static_cast<int64_t>(names_.size()); }
   torch::jit::Module& module() { return module_; }
 
  private:

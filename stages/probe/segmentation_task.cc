@@ -114,11 +114,6 @@ std::shared_ptr<torch::nn::Module> SegmentationTask::build_model() {
   return m;
 }
 
-size_t SegmentationTask::cached_scans() const {
-  std::lock_guard<std::mutex> lock(cache_mutex_);
-  return cache_.size();
-}
-
 TrainBatch SegmentationTask::make_batch(const BatchPlan& plan) const {
   auto items = std::make_shared<SegmentationItems>();
   std::vector<data::Scan> scans;
@@ -238,23 +233,16 @@ SegmentationEval SegmentationTask::evaluate(SegmentationModelImpl& model, const 
   return e;
 }
 
-void SegmentationEvalHook::run(Trainer& t, const std::string& when) {
-  if (!t.is_lead() || !task_.val_data() || t.step() == last_step_) return;
-  last_step_ = t.step();
+std::optional<nlohmann::json> SegmentationEvalHook::evaluate(Trainer& t, const std::string& when) {
   auto* m = dynamic_cast<SegmentationModelImpl*>(&t.model());
-  if (!m) return;
+  if (!m) return std::nullopt;
   const SegmentationEval e = task_.evaluate(*m, *task_.val_data());
-  last_ = write_eval_record(t, e.to_json(task_.class_names()), when, to_string(task_.config().mode));
+  nlohmann::json record = write_eval_record(t, e.to_json(task_.class_names()), when, to_string(task_.config().mode));
   char buf[64];
-  std::snprintf(buf, sizeof buf, "%.2f", last_["miou"].get<double>());
+  std::snprintf(buf, sizeof buf, "%.2f", record["miou"].get<double>());
   t.log("eval (" + when + ", step " + std::to_string(t.step()) + ") on " + std::to_string(e.scans) +
         " scans: mIoU " + buf);
+  return record;
 }
-
-void SegmentationEvalHook::after_epoch(Trainer& t) {
-  if (eval_due_after_epoch(t, task_.config().eval_every)) run(t, "epoch");
-}
-
-void SegmentationEvalHook::after_train(Trainer& t) { run(t, "end"); }
 
 }  // namespace limoe::stages

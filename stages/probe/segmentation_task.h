@@ -20,6 +20,7 @@
 #include "stages/common/augment.h"
 #include "stages/common/labelled_task.h"
 #include "stages/common/dataset_config.h"
+#include "stages/common/eval_record.h"
 #include "stages/engine/trainer.h"
 
 namespace limoe::stages {
@@ -97,7 +98,6 @@ class SegmentationTask : public LabelledTask {
   SegmentationEval evaluate(SegmentationModelImpl& model, const DataSource& source) const;
 
   const SegmentationConfig& config() const { return cfg_; }
-  size_t cached_scans() const;
 
  private:
   struct Cached {
@@ -112,18 +112,14 @@ class SegmentationTask : public LabelledTask {
 
 // The hook that evaluates on data.val every `eval_every` epochs and at the end (lead rank),
 // writing <work_dir>/eval.json (the last evaluation) and <work_dir>/eval.jsonl (all of them).
-class SegmentationEvalHook : public Hook {
+class SegmentationEvalHook : public ValidationHook {
  public:
-  explicit SegmentationEvalHook(SegmentationTask& task) : task_(task) {}
-  void after_epoch(Trainer& t) override;
-  void after_train(Trainer& t) override;
-  const nlohmann::json& last() const { return last_; }
+  explicit SegmentationEvalHook(SegmentationTask& task)
+      : ValidationHook(task.val_data() != nullptr, task.config().eval_every), task_(task) {}
 
  private:
-  void run(Trainer& t, const std::string& when);
+  std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) override;
   SegmentationTask& task_;
-  nlohmann::json last_;
-  int64_t last_step_ = -1;
 };
 
 }  // namespace limoe::stages

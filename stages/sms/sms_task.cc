@@ -294,14 +294,11 @@ SmsEval SmsTask::evaluate(SmsModelImpl& model, const DataSource& source, analysi
   return e;
 }
 
-void SmsEvalHook::run(Trainer& t, const std::string& when) {
-  if (!t.is_lead() || !task_.val_data() || t.step() == last_step_) return;
-  last_step_ = t.step();
+std::optional<nlohmann::json> SmsEvalHook::evaluate(Trainer& t, const std::string& when) {
   SmsModelImpl& m = as_sms(t.model());
   analysis::ExpertLoading by_class = task_.make_class_loading();
   const SmsEval e = task_.evaluate(m, *task_.val_data(), &by_class);
   const nlohmann::json j = write_eval_record(t, e.to_json(task_.class_names(), task_.config().net_names()), when, "sms");
-  last_ = j;
   if (when == "end")
     analysis::write_loading(by_class, (std::filesystem::path(t.options().work_dir) / "loadings").string(), "sms_class",
                             "SMS expert loadings by class (eval gates on data.val)");
@@ -315,12 +312,7 @@ void SmsEvalHook::run(Trainer& t, const std::string& when) {
   std::snprintf(buf, sizeof buf, "%.2f", j["miou"].get<double>());
   t.log("eval (" + when + ", step " + std::to_string(t.step()) + ") on " + std::to_string(e.scans) + " scans: fused mIoU " +
         buf + " (nets:" + nets + ")");
+  return j;
 }
-
-void SmsEvalHook::after_epoch(Trainer& t) {
-  if (eval_due_after_epoch(t, task_.config().eval_every)) run(t, "epoch");
-}
-
-void SmsEvalHook::after_train(Trainer& t) { run(t, "end"); }
 
 }  // namespace limoe::stages

@@ -23,6 +23,7 @@
 #include "stages/common/labelled_task.h"
 #include "stages/common/moe_layer.h"
 #include "stages/common/dataset_config.h"
+#include "stages/common/eval_record.h"
 #include "stages/engine/trainer.h"
 
 namespace limoe::stages {
@@ -133,18 +134,14 @@ class SmsTask : public LabelledTask {
 
 // Evaluates on data.val every `eval_every` epochs and at the end (lead rank): <work_dir>/eval.json
 // (last), eval.jsonl (all) and, at the end, loadings/sms_class.{csv,png}.
-class SmsEvalHook : public Hook {
+class SmsEvalHook : public ValidationHook {
  public:
-  explicit SmsEvalHook(SmsTask& task) : task_(task) {}
-  void after_epoch(Trainer& t) override;
-  void after_train(Trainer& t) override;
-  const nlohmann::json& last() const { return last_; }
+  explicit SmsEvalHook(SmsTask& task)
+      : ValidationHook(task.val_data() != nullptr, task.config().eval_every), task_(task) {}
 
  private:
-  void run(Trainer& t, const std::string& when);
+  std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) override;
   SmsTask& task_;
-  nlohmann::json last_;
-  int64_t last_step_ = -1;
 };
 
 }  // namespace limoe::stages
