@@ -52,22 +52,28 @@ Benchmark parse_benchmark(const std::string& text) {
   throw std::invalid_argument("benchmark '" + text + "' is not one of semantickitti-c, nuscenes-c");
 }
 
-CorruptionContext CorruptionContext::semantickitti(std::shared_ptr<const data::LabelMap> labels) {
+namespace {
+
+CorruptionContext sensor_context(Benchmark benchmark, std::shared_ptr<const data::LabelMap> labels, int64_t rings,
+                                 double intensity_full_scale) {
   CorruptionContext c;
-  c.benchmark = Benchmark::kSemanticKittiC;
+  c.benchmark = benchmark;
   c.label_map = std::move(labels);
-  c.num_rings = 64;
-  c.intensity_full_scale = 1.0;
+  c.num_rings = rings;
+  c.intensity_full_scale = intensity_full_scale;
   return c;
 }
 
+}  // namespace
+
+// HDL-64E, intensity in [0, 1].
+CorruptionContext CorruptionContext::semantickitti(std::shared_ptr<const data::LabelMap> labels) {
+  return sensor_context(Benchmark::kSemanticKittiC, std::move(labels), 64, 1.0);
+}
+
+// HDL-32E, intensity in [0, 255].
 CorruptionContext CorruptionContext::nuscenes(std::shared_ptr<const data::LabelMap> labels) {
-  CorruptionContext c;
-  c.benchmark = Benchmark::kNuScenesC;
-  c.label_map = std::move(labels);
-  c.num_rings = 32;
-  c.intensity_full_scale = 255.0;
-  return c;
+  return sensor_context(Benchmark::kNuScenesC, std::move(labels), 32, 255.0);
 }
 
 namespace detail {

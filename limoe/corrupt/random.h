@@ -9,15 +9,12 @@
 #include <utility>
 #include <vector>
 
+#include "limoe/random/xoshiro256.h"
+
 namespace limoe::corrupt {
 
-// One splitmix64 step: a bijective 64-bit mixer, used to derive seeds and to seed the stream.
-inline uint64_t splitmix64(uint64_t& state) {
-  uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+// One SplitMix64 step (limoe/random/xoshiro256.h), used to derive seeds.
+using limoe::random::splitmix64;
 
 // Derives an independent seed from a base seed and a salt (corruption, severity, scan id ...).
 inline uint64_t mix_seed(uint64_t seed, uint64_t salt) {
@@ -39,22 +36,9 @@ inline uint64_t hash_string(const std::string& text) {
 // xoshiro256** (Blackman & Vigna). Cheap, 256-bit state, good equidistribution.
 class Rng {
  public:
-  explicit Rng(uint64_t seed) {
-    uint64_t s = seed;
-    for (auto& word : state_) word = splitmix64(s);
-  }
+  explicit Rng(uint64_t seed) { random::xoshiro256_seed(state_, seed); }
 
-  uint64_t next_u64() {
-    const uint64_t result = rotl(state_[1] * 5, 7) * 9;
-    const uint64_t t = state_[1] << 17;
-    state_[2] ^= state_[0];
-    state_[3] ^= state_[1];
-    state_[1] ^= state_[2];
-    state_[0] ^= state_[3];
-    state_[2] ^= t;
-    state_[3] = rotl(state_[3], 45);
-    return result;
-  }
+  uint64_t next_u64() { return random::xoshiro256_next(state_); }
 
   // Uniform in [0, 1) with 53 random bits.
   double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
@@ -119,7 +103,6 @@ class Rng {
   }
 
  private:
-  static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   uint64_t state_[4];
   double spare_ = 0.0;
   bool has_spare_ = false;

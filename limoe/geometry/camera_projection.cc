@@ -33,10 +33,6 @@ PixelPairs project_to_camera(const at::Tensor& points, const data::Camera& camer
   return out;
 }
 
-at::Tensor pixel_rows(const PixelPairs& pairs, const data::Camera& camera) {
-  return at::round(pairs.v).clamp(0, static_cast<double>(camera.height - 1)).to(at::kLong);
-}
-
 at::Tensor pixel_cols(const PixelPairs& pairs, const data::Camera& camera) {
   return at::round(pairs.u).clamp(0, static_cast<double>(camera.width - 1)).to(at::kLong);
 }

@@ -19,6 +19,27 @@ bool names_class(const std::string& raw_name, const std::string& cls) {
   return raw_name.size() > tail.size() && raw_name.compare(raw_name.size() - tail.size(), tail.size(), tail) == 0;
 }
 
+// The value table[train_ids[i]] of every point, in point order: each id checked to lie in
+// [0, table size), then check(value, id) (throws for a value the format cannot hold); errors name
+// the file, the id and the point.
+template <typename Check>
+std::vector<int64_t> prediction_values(const std::string& path, const at::Tensor& train_ids,
+                                       const std::vector<int64_t>& table, Check&& check) {
+  TORCH_CHECK(train_ids.dim() == 1, path, ": train_ids must be [N], got ", train_ids.sizes());
+  const at::Tensor ids = train_ids.to(at::kLong).contiguous();
+  const int64_t n = ids.size(0), k = static_cast<int64_t>(table.size());
+  const int64_t* p = ids.data_ptr<int64_t>();
+  std::vector<int64_t> values(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    if (p[i] < 0 || p[i] >= k)
+      throw std::out_of_range(path + ": train id " + std::to_string(p[i]) + " at point " + std::to_string(i) +
+                              " outside [0, " + std::to_string(k) + ")");
+    values[static_cast<size_t>(i)] = table[static_cast<size_t>(p[i])];
+    check(values[static_cast<size_t>(i)], p[i]);
+  }
+  return values;
+}
+
 }  // namespace
 
 std::vector<int64_t> inverse_label_map(const data::LabelMap& labels) {
@@ -53,38 +74,22 @@ std::vector<int64_t> inverse_label_map(const data::LabelMap& labels) {
 }
 
 void write_kitti_label_file(const std::string& path, const at::Tensor& train_ids, const std::vector<int64_t>& inverse) {
-  TORCH_CHECK(train_ids.dim() == 1, path, ": train_ids must be [N], got ", train_ids.sizes());
-  const at::Tensor ids = train_ids.to(at::kLong).contiguous();
-  const int64_t n = ids.size(0), k = static_cast<int64_t>(inverse.size());
-  const int64_t* p = ids.data_ptr<int64_t>();
-  std::vector<uint32_t> raw(static_cast<size_t>(n));
-  for (int64_t i = 0; i < n; ++i) {
-    if (p[i] < 0 || p[i] >= k)
-      throw std::out_of_range(path + ": train id " + std::to_string(p[i]) + " at point " + std::to_string(i) +
-                              " outside [0, " + std::to_string(k) + ")");
-    raw[static_cast<size_t>(i)] = static_cast<uint32_t>(inverse[static_cast<size_t>(p[i])]) & 0xFFFFu;
-  }
+  const std::vector<int64_t> values = prediction_values(path, train_ids, inverse, [](int64_t, int64_t) {});
+  std::vector<uint32_t> raw(values.size());
+  for (size_t i = 0; i < values.size(); ++i) raw[i] = static_cast<uint32_t>(values[i]) & 0xFFFFu;
   write_file_atomically(path, [&](std::ostream& os) {
     os.write(reinterpret_cast<const char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(uint32_t)));
   });
 }
 
 void write_nuscenes_lidarseg_file(const std::string& path, const at::Tensor& train_ids, const std::vector<int64_t>& table) {
-  TORCH_CHECK(train_ids.dim() == 1, path, ": train_ids must be [N], got ", train_ids.sizes());
-  const at::Tensor ids = train_ids.to(at::kLong).contiguous();
-  const int64_t n = ids.size(0), k = static_cast<int64_t>(table.size());
-  const int64_t* p = ids.data_ptr<int64_t>();
-  std::vector<uint8_t> bytes(static_cast<size_t>(n));
-  for (int64_t i = 0; i < n; ++i) {
-    if (p[i] < 0 || p[i] >= k)
-      throw std::out_of_range(path + ": train id " + std::to_string(p[i]) + " at point " + std::to_string(i) +
-                              " outside [0, " + std::to_string(k) + ")");
-    const int64_t v = table[static_cast<size_t>(p[i])];
+  const std::vector<int64_t> values = prediction_values(path, train_ids, table, [&](int64_t v, int64_t id) {
     if (v < 1 || v > 255)
-      throw std::out_of_range(path + ": class id " + std::to_string(v) + " for train id " + std::to_string(p[i]) +
+      throw std::out_of_range(path + ": class id " + std::to_string(v) + " for train id " + std::to_string(id) +
                               " is not a lidarseg prediction id (1..255)");
-    bytes[static_cast<size_t>(i)] = static_cast<uint8_t>(v);
-  }
+  });
+  std::vector<uint8_t> bytes(values.size());
+  for (size_t i = 0; i < values.size(); ++i) bytes[i] = static_cast<uint8_t>(values[i]);
   write_file_atomically(path, [&](std::ostream& os) {
     os.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
   });

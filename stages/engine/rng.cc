@@ -1,4 +1,4 @@
-// xoshiro256** (Blackman & Vigna) seeded through SplitMix64, as the authors recommend.
+// The engine's stream: xoshiro256** seeded through SplitMix64 (limoe/random/xoshiro256.h), and its draws.
 #include "stages/engine/rng.h"
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -6,48 +6,24 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "limoe/random/xoshiro256.h"
+
 namespace limoe::stages {
-namespace {
-
-uint64_t splitmix64(uint64_t& x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  uint64_t z = x;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-
-uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-
-}  // namespace
 
 uint64_t mix_seed(uint64_t seed, uint64_t a, uint64_t b) {
   // Chained SplitMix64 steps: each input passes through a full avalanche before the next joins,
   // so (seed, a, b) and (seed, b, a) differ.
   uint64_t x = seed;
-  uint64_t h = splitmix64(x);
+  uint64_t h = random::splitmix64(x);
   x = h ^ (a + 0x632be59bd9b4e019ULL);
-  h = splitmix64(x);
+  h = random::splitmix64(x);
   x = h ^ (b + 0x8cb92ba72f3d8dd7ULL);
-  return splitmix64(x);
+  return random::splitmix64(x);
 }
 
-Rng::Rng(uint64_t seed) {
-  uint64_t x = seed;
-  for (auto& w : s_) w = splitmix64(x);
-}
+Rng::Rng(uint64_t seed) { random::xoshiro256_seed(s_, seed); }
 
-uint64_t Rng::next_u64() {
-  const uint64_t result = rotl(s_[1] * 5, 7) * 9;
-  const uint64_t t = s_[1] << 17;
-  s_[2] ^= s_[0];
-  s_[3] ^= s_[1];
-  s_[1] ^= s_[2];
-  s_[0] ^= s_[3];
-  s_[2] ^= t;
-  s_[3] = rotl(s_[3], 45);
-  return result;
-}
+uint64_t Rng::next_u64() { return random::xoshiro256_next(s_); }
 
 double Rng::uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
 

@@ -17,6 +17,7 @@ list(APPEND LIMOE_TEST_SOURCES
   io/test_reliability.cc
   io/test_resources.cc
   metrics/test_confusion.cc
+  random/test_xoshiro256.cc
 )
 # --- readers ---
 list(APPEND LIMOE_TEST_SOURCES

@@ -153,6 +153,16 @@ TEST_CASE("Prefetch is bounded and build errors reach the consumer", "[stages][d
   CHECK_THROWS_WITH(DataLoader(o, build), Catch::Contains("cannot fill one batch of 4"));
 }
 
+TEST_CASE("Rng: xoshiro256** seeded by SplitMix64, the published sequence", "[stages][rng]") {
+  // Expected words from a pure-Python reimplementation of the published definition (the same
+  // words as tests/limoe/random/test_xoshiro256.cc).
+  limoe::stages::Rng r(42);
+  CHECK(r.next_u64() == 0x15780b2e0c2ec716ull);
+  CHECK(r.next_u64() == 0x6104d9866d113a7eull);
+  CHECK(r.next_u64() == 0xae17533239e499a1ull);
+  CHECK(r.next_u64() == 0xecb8ad4703b360a1ull);
+}
+
 TEST_CASE("Rng: saved state continues the stream; draws have the right moments", "[stages][rng]") {
   limoe::stages::Rng a(123);
   for (int i = 0; i < 10; ++i) a.next_u64();

@@ -36,6 +36,23 @@ std::shared_ptr<PickleNode> make(PickleKind k) {
   return n;
 }
 
+// A node of kind `k` whose one payload member `field` is `value` (most kinds carry just one).
+template <class T, class V>
+std::shared_ptr<PickleNode> make_pickle_with(PickleKind k, T PickleNode::*field, V&& value) {
+  auto n = make(k);
+  (*n).*field = std::forward<V>(value);
+  return n;
+}
+
+// The node of a global or object: a dotted name.
+std::shared_ptr<PickleNode> make_pickle_named(PickleKind k, std::string module, std::string name) {
+  auto n = make(k);
+  n->object = std::make_unique<PickleObject>();
+  n->object->module = std::move(module);
+  n->object->name = std::move(name);
+  return n;
+}
+
 [[noreturn]] void wrong_kind(const char* want, const PickleValue& v) {
   throw std::runtime_error(std::string("expected ") + want + ", got " + v.describe());
 }
@@ -72,68 +89,42 @@ PickleValue PickleValue::boolean(bool v) {
   return PickleValue(n);
 }
 PickleValue PickleValue::integer(int64_t v) {
-  auto n = make(PickleKind::kInt);
-  n->i = v;
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kInt, &PickleNode::i, v));
 }
 PickleValue PickleValue::big_integer(std::string little_endian_bytes) {
-  auto n = make(PickleKind::kBigInt);
-  n->s = std::move(little_endian_bytes);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kBigInt, &PickleNode::s, std::move(little_endian_bytes)));
 }
 PickleValue PickleValue::real(double v) {
-  auto n = make(PickleKind::kFloat);
-  n->f = v;
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kFloat, &PickleNode::f, v));
 }
 PickleValue PickleValue::string(std::string v) {
-  auto n = make(PickleKind::kString);
-  n->s = std::move(v);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kString, &PickleNode::s, std::move(v)));
 }
 PickleValue PickleValue::bytes(std::string v) {
-  auto n = make(PickleKind::kBytes);
-  n->s = std::move(v);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kBytes, &PickleNode::s, std::move(v)));
 }
 PickleValue PickleValue::list(std::vector<PickleValue> items) {
-  auto n = make(PickleKind::kList);
-  n->items = std::move(items);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kList, &PickleNode::items, std::move(items)));
 }
 PickleValue PickleValue::tuple(std::vector<PickleValue> items) {
-  auto n = make(PickleKind::kTuple);
-  n->items = std::move(items);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kTuple, &PickleNode::items, std::move(items)));
 }
 PickleValue PickleValue::set(std::vector<PickleValue> items, bool frozen) {
-  auto n = make(PickleKind::kSet);
-  n->items = std::move(items);
+  auto n = make_pickle_with(PickleKind::kSet, &PickleNode::items, std::move(items));
   n->flag = frozen;
   return PickleValue(n);
 }
 PickleValue PickleValue::dict(bool ordered) {
-  auto n = make(PickleKind::kDict);
-  n->flag = ordered;
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kDict, &PickleNode::flag, ordered));
 }
 PickleValue PickleValue::tensor(at::Tensor t) {
-  auto n = make(PickleKind::kTensor);
-  n->tensor = std::move(t);
-  return PickleValue(n);
+  return PickleValue(make_pickle_with(PickleKind::kTensor, &PickleNode::tensor, std::move(t)));
 }
 PickleValue PickleValue::global(std::string module, std::string name) {
-  auto n = make(PickleKind::kGlobal);
-  n->object = std::make_unique<PickleObject>();
-  n->object->module = std::move(module);
-  n->object->name = std::move(name);
-  return PickleValue(n);
+  return PickleValue(make_pickle_named(PickleKind::kGlobal, std::move(module), std::move(name)));
 }
 PickleValue PickleValue::object(std::string module, std::string name, ObjectCtor ctor, PickleValue args) {
-  auto n = make(PickleKind::kObject);
-  n->object = std::make_unique<PickleObject>();
-  n->object->module = std::move(module);
-  n->object->name = std::move(name);
+  auto n = make_pickle_named(PickleKind::kObject, std::move(module), std::move(name));
   n->object->ctor = ctor;
   n->object->args = std::move(args);
   return PickleValue(n);
