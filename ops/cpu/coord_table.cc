@@ -20,22 +20,15 @@ void fill_coord_table(hash::CoordHashTable& table, const int32_t* c, int64_t m, 
   // Which of two equal rows wins the slot depends on timing, so duplicates are collected and
   // the lowest row that repeats an earlier one is reported after a sequential re-check.
   std::atomic<bool> duplicate{false};
-  at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
-    // Keys of a group are hashed and their home slots prefetched before any insert probes.
-    constexpr int64_t kGroup = 16;
-    uint64_t keys[kGroup];
-    for (int64_t r0 = begin; r0 < end; r0 += kGroup) {
-      const int64_t n = std::min(kGroup, end - r0);
-      for (int64_t i = 0; i < n; ++i) {
-        const int32_t* q = c + 4 * (r0 + i);
-        keys[i] = hash::pack(q[0], q[1], q[2], q[3]);
-        table.prefetch(keys[i]);
-      }
-      for (int64_t i = 0; i < n; ++i)
-        if (table.insert(keys[i], static_cast<int32_t>(r0 + i)) != -1)
-          duplicate.store(true, std::memory_order_relaxed);
-    }
-  });
+  insert_rows_grouped(
+      table, m,
+      [&](int64_t r) {
+        const int32_t* q = c + 4 * r;
+        return hash::pack(q[0], q[1], q[2], q[3]);
+      },
+      [&](uint64_t key, int64_t r) {
+        if (table.insert(key, static_cast<int32_t>(r)) != -1) duplicate.store(true, std::memory_order_relaxed);
+      });
   if (!duplicate.load()) return;
   hash::CoordHashTable seen(m);
   for (int64_t r = 0; r < m; ++r) {

@@ -82,19 +82,13 @@ std::vector<uint64_t> sorted_keys(const hash::CoordHashTable& table) {
 // unique(floor(coords / s)) with the batch kept, sorted by (b, x, y, z). The table `dedup`
 // (sized for m keys) is left holding every output key -> its row.
 at::Tensor downsample(const int32_t* c, int64_t m, int64_t s, hash::CoordHashTable& dedup) {
-  at::parallel_for(0, m, 4096, [&](int64_t begin, int64_t end) {
-    constexpr int64_t kGroup = 16;
-    uint64_t keys[kGroup];
-    for (int64_t r0 = begin; r0 < end; r0 += kGroup) {
-      const int64_t n = std::min(kGroup, end - r0);
-      for (int64_t i = 0; i < n; ++i) {
-        const int32_t* q = c + 4 * (r0 + i);
-        keys[i] = hash::pack(q[0], floor_div(q[1], s), floor_div(q[2], s), floor_div(q[3], s));
-        dedup.prefetch(keys[i]);
-      }
-      for (int64_t i = 0; i < n; ++i) dedup.insert(keys[i], 0);
-    }
-  });
+  detail::insert_rows_grouped(
+      dedup, m,
+      [&](int64_t r) {
+        const int32_t* q = c + 4 * r;
+        return hash::pack(q[0], floor_div(q[1], s), floor_div(q[2], s), floor_div(q[3], s));
+      },
+      [&](uint64_t key, int64_t) { dedup.insert(key, 0); });
   const std::vector<uint64_t> keys = sorted_keys(dedup);
   const int64_t mo = static_cast<int64_t>(keys.size());
   at::Tensor out = at::empty({mo, 4}, at::kInt);

@@ -5,6 +5,20 @@
 #include <ATen/Parallel.h>
 
 namespace limoe::ops::detail {
+namespace {
+
+// g.offsets[s + 1] holds the count of group s and `kept` their sum: turns the counts into offsets
+// and places every row i < n with target[i] >= 0 in its group, in ascending i (a stable counting sort).
+template <typename Index>
+void place_grouped_rows(RowGroups& g, int64_t kept, int64_t size, int64_t n, const Index* target) {
+  for (int64_t s = 0; s < size; ++s) g.offsets[s + 1] += g.offsets[s];
+  g.rows.resize(kept);
+  std::vector<int64_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
+  for (int64_t i = 0; i < n; ++i)
+    if (target[i] >= 0) g.rows[cursor[target[i]]++] = i;
+}
+
+}  // namespace
 
 RowGroups group_rows(const at::Tensor& index, int64_t size, bool skip_negative, const char* op,
                      const char* name) {
@@ -22,11 +36,7 @@ RowGroups group_rows(const at::Tensor& index, int64_t size, bool skip_negative, 
     ++g.offsets[v + 1];
     ++kept;
   }
-  for (int64_t s = 0; s < size; ++s) g.offsets[s + 1] += g.offsets[s];
-  g.rows.resize(kept);
-  std::vector<int64_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
-  for (int64_t i = 0; i < n; ++i)
-    if (t[i] >= 0) g.rows[cursor[t[i]]++] = i;
+  place_grouped_rows(g, kept, size, n, t);
   return g;
 }
 
@@ -39,11 +49,7 @@ RowGroups group_entries(const int32_t* target, int64_t count, int64_t size) {
       ++g.offsets[target[i] + 1];
       ++kept;
     }
-  for (int64_t s = 0; s < size; ++s) g.offsets[s + 1] += g.offsets[s];
-  g.rows.resize(kept);
-  std::vector<int64_t> cursor(g.offsets.begin(), g.offsets.end() - 1);
-  for (int64_t i = 0; i < count; ++i)
-    if (target[i] >= 0) g.rows[cursor[target[i]]++] = i;
+  place_grouped_rows(g, kept, size, count, target);
   return g;
 }
 

@@ -152,6 +152,40 @@ Pairs make_pairs(const at::Tensor& in_index, const at::Tensor& out_index,
   return pr;
 }
 
+// Destination rows per parallel block: a block of `row_bytes`-byte accumulator rows stays in L2 across the
+// offsets, and there are enough blocks to balance the threads (the result does not depend on the size).
+int64_t destination_block_rows(int64_t dst_rows, int64_t row_bytes) {
+  const int64_t block = std::max<int64_t>(16, kBlockBytes / std::max<int64_t>(1, row_bytes));
+  return std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
+}
+
+// The pairs of offset k whose destination lies in [lo, hi), in pair order, as groups of at most
+// kGroupRows rows for one tile call each: add(row, s, d) puts pair (s -> d) in row `row` of the group,
+// run(rows) makes the call, prefetch(s, d) is told the pair one group ahead (its misses overlap with
+// this group's arithmetic). A repeated destination (hand-made maps only) starts a new call: C rows
+// must not alias inside one tile call.
+template <typename Prefetch, typename Add, typename Run>
+inline void for_each_pair_group(const Pairs& pr, int64_t k, int32_t lo, int32_t hi, Prefetch&& prefetch, Add&& add,
+                                Run&& run) {
+  const int32_t* seg_begin = pr.dst + pr.start[k];
+  const int32_t* seg_end = pr.dst + pr.start[k + 1];
+  if (seg_begin == seg_end) return;
+  const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
+  const int32_t* last = std::lower_bound(first, seg_end, hi);
+  int64_t rows = 0;
+  for (const int32_t* q = first; q < last; ++q) {
+    const int64_t p = q - pr.dst;
+    if (q + kGroupRows < last) prefetch(pr.src[p + kGroupRows], q[kGroupRows]);
+    if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
+      run(rows);
+      rows = 0;
+    }
+    add(rows, pr.src[p], *q);
+    ++rows;
+  }
+  if (rows > 0) run(rows);
+}
+
 // dst = 0, then dst[d] += src[s] x B_k for every pair (s -> d) of every offset k, with B_k packed (tile_gemm.h)
 // at packed + k * panel_size. Blocks of destination rows run in parallel; each block walks the
 // offsets in order and finds its pairs by binary search.
@@ -159,9 +193,7 @@ template <typename T>
 void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_rows,
                          int64_t dst_cols, const T* packed, int64_t panel_size, const Pairs& pr) {
   const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
-  int64_t block = std::max<int64_t>(16, kBlockBytes / std::max<int64_t>(1, dst_cols * sizeof(T)));
-  // Enough blocks to balance threads; the result does not depend on the block size.
-  block = std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
+  const int64_t block = destination_block_rows(dst_rows, dst_cols * static_cast<int64_t>(sizeof(T)));
   const int64_t blocks = (dst_rows + block - 1) / block;
   const int64_t src_bytes = src_cols * static_cast<int64_t>(sizeof(T));
   const int64_t dst_bytes = dst_cols * static_cast<int64_t>(sizeof(T));
@@ -173,35 +205,20 @@ void gather_gemm_scatter(const T* src, int64_t src_cols, T* dst, int64_t dst_row
     // The block's rows start at zero, written by the thread that accumulates into them.
     std::fill(dst + lo * dst_cols, dst + hi * dst_cols, T(0));
     for (int64_t k = 0; k < k3; ++k) {
-      const int32_t* seg_begin = pr.dst + pr.start[k];
-      const int32_t* seg_end = pr.dst + pr.start[k + 1];
-      if (seg_begin == seg_end) continue;
-      const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
-      const int32_t* last = std::lower_bound(first, seg_end, hi);
       const T* panel = packed + k * panel_size;
-      int64_t rows = 0;
-      for (const int32_t* q = first; q < last; ++q) {
-        const int64_t p = q - pr.dst;
-        // Rows one group ahead: their misses overlap with this group's arithmetic.
-        if (q + kGroupRows < last) {
-          const char* sa = reinterpret_cast<const char*>(
-              src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
-          const char* da = reinterpret_cast<const char*>(
-              dst + static_cast<int64_t>(q[kGroupRows]) * dst_cols);
-          for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
-          for (int64_t off = 0; off < dst_bytes; off += 64) __builtin_prefetch(da + off, 1);
-        }
-        // A repeated destination (hand-made maps only) starts a new call: C rows must not
-        // alias inside one tile_fma.
-        if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
-          tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
-          rows = 0;
-        }
-        a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
-        c_rows[rows] = dst + static_cast<int64_t>(*q) * dst_cols;
-        ++rows;
-      }
-      if (rows > 0) tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols);
+      for_each_pair_group(
+          pr, k, lo, hi,
+          [&](int32_t s, int32_t d) {
+            const char* sa = reinterpret_cast<const char*>(src + static_cast<int64_t>(s) * src_cols);
+            const char* da = reinterpret_cast<const char*>(dst + static_cast<int64_t>(d) * dst_cols);
+            for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
+            for (int64_t off = 0; off < dst_bytes; off += 64) __builtin_prefetch(da + off, 1);
+          },
+          [&](int64_t row, int32_t s, int32_t d) {
+            a_rows[row] = src + static_cast<int64_t>(s) * src_cols;
+            c_rows[row] = dst + static_cast<int64_t>(d) * dst_cols;
+          },
+          [&](int64_t rows) { tile_fma(rows, a_rows, 1, panel, src_cols, c_rows, dst_cols); });
     }
   });
 }
@@ -213,8 +230,7 @@ void gather_dot_scatter_bf16(const uint16_t* src, int64_t src_cols, c10::BFloat1
                              int64_t dst_rows, int64_t dst_cols, const uint16_t* packed,
                              int64_t panel_size, const Pairs& pr) {
   const int64_t k3 = static_cast<int64_t>(pr.start.size()) - 1;
-  int64_t block = std::max<int64_t>(16, kBlockBytes / std::max<int64_t>(1, dst_cols * 4));
-  block = std::min(block, std::max<int64_t>(16, dst_rows / (8 * at::get_num_threads()) + 1));
+  const int64_t block = destination_block_rows(dst_rows, dst_cols * 4);
   const int64_t blocks = (dst_rows + block - 1) / block;
   const int64_t src_bytes = src_cols * 2;
   detail::parallel_items(blocks, [&](int64_t b) {
@@ -225,29 +241,18 @@ void gather_dot_scatter_bf16(const uint16_t* src, int64_t src_cols, c10::BFloat1
     float* acc = detail::scratch<float>(detail::ScratchSlot::kBlockAccum, block * dst_cols);
     std::fill(acc, acc + (hi - lo) * dst_cols, 0.0f);
     for (int64_t k = 0; k < k3; ++k) {
-      const int32_t* seg_begin = pr.dst + pr.start[k];
-      const int32_t* seg_end = pr.dst + pr.start[k + 1];
-      if (seg_begin == seg_end) continue;
-      const int32_t* first = std::lower_bound(seg_begin, seg_end, lo);
-      const int32_t* last = std::lower_bound(first, seg_end, hi);
       const uint16_t* panel = packed + k * panel_size;
-      int64_t rows = 0;
-      for (const int32_t* q = first; q < last; ++q) {
-        const int64_t p = q - pr.dst;
-        if (q + kGroupRows < last) {
-          const char* sa = reinterpret_cast<const char*>(
-              src + static_cast<int64_t>(pr.src[p + kGroupRows]) * src_cols);
-          for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
-        }
-        if (rows == kGroupRows || (rows > 0 && *q == *(q - 1))) {
-          tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols);
-          rows = 0;
-        }
-        a_rows[rows] = src + static_cast<int64_t>(pr.src[p]) * src_cols;
-        c_rows[rows] = acc + static_cast<int64_t>(*q - lo) * dst_cols;
-        ++rows;
-      }
-      if (rows > 0) tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols);
+      for_each_pair_group(
+          pr, k, lo, hi,
+          [&](int32_t s, int32_t) {
+            const char* sa = reinterpret_cast<const char*>(src + static_cast<int64_t>(s) * src_cols);
+            for (int64_t off = 0; off < src_bytes; off += 64) __builtin_prefetch(sa + off);
+          },
+          [&](int64_t row, int32_t s, int32_t d) {
+            a_rows[row] = src + static_cast<int64_t>(s) * src_cols;
+            c_rows[row] = acc + static_cast<int64_t>(d - lo) * dst_cols;
+          },
+          [&](int64_t rows) { tile_dot_bf16(rows, a_rows, panel, src_cols, c_rows, dst_cols); });
     }
     round_to_bf16(acc, reinterpret_cast<uint16_t*>(dst + static_cast<int64_t>(lo) * dst_cols),
                   (hi - lo) * dst_cols);

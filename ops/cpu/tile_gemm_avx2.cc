@@ -76,15 +76,9 @@ inline void block(const T* const* a_rows, int64_t a_step, const T* panel, int64_
 template <typename T, int NV>
 void block_rows(int rows, const T* const* a_rows, int64_t a_step, const T* panel, int64_t kdim,
                 T* const* c_rows, int64_t j) {
-  switch (rows) {
-    case 6: block<T, 6, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    case 5: block<T, 5, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    case 4: block<T, 4, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    case 3: block<T, 3, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    case 2: block<T, 2, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    case 1: block<T, 1, NV>(a_rows, a_step, panel, kdim, c_rows, j); break;
-    default: break;
-  }
+  with_row_count<6>(rows, [&](auto mr) {
+    block<T, decltype(mr)::value, NV>(a_rows, a_step, panel, kdim, c_rows, j);
+  });
 }
 
 // Panels outermost: one panel (kdim x 64 bytes, contiguous) serves every row tile of the call.
@@ -154,15 +148,9 @@ inline void outer_block(int64_t r0, int64_t j, int64_t kdim, const T* const* a_p
 template <typename T, int NV>
 void outer_rows(int rows, int64_t r0, int64_t j, int64_t kdim, const T* const* a_ptrs,
                 const T* const* b_ptrs, T* const* c_rows) {
-  switch (rows) {
-    case 6: outer_block<T, 6, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case 5: outer_block<T, 5, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case 4: outer_block<T, 4, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case 3: outer_block<T, 3, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case 2: outer_block<T, 2, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    case 1: outer_block<T, 1, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows); break;
-    default: break;
-  }
+  with_row_count<6>(rows, [&](auto mr) {
+    outer_block<T, decltype(mr)::value, NV>(r0, j, kdim, a_ptrs, b_ptrs, c_rows);
+  });
 }
 
 template <typename T>

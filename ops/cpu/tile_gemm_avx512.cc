@@ -92,12 +92,9 @@ template <typename T, int MR, int NV, bool kUnitStep>
 inline void block_rows(int rows, const T* const* a_rows, int64_t a_step, const T* panels,
                        int64_t kdim, T* const* c_rows, int64_t j,
                        const typename Vec<T>::M (&m)[NV]) {
-  if constexpr (MR > 0) {
-    if (rows == MR)
-      block<T, MR, NV, kUnitStep>(a_rows, a_step, panels, kdim, c_rows, j, m);
-    else
-      block_rows<T, MR - 1, NV, kUnitStep>(rows, a_rows, a_step, panels, kdim, c_rows, j, m);
-  }
+  with_row_count<MR>(rows, [&](auto mr) {
+    block<T, decltype(mr)::value, NV, kUnitStep>(a_rows, a_step, panels, kdim, c_rows, j, m);
+  });
 }
 
 template <typename T, int TR, int NV, bool kUnitStep>
@@ -199,12 +196,9 @@ template <typename T, int MR, int NV, bool kTail>
 inline void outer_rows(int rows, int64_t r0, int64_t j, int64_t kdim, const T* const* a_ptrs,
                        const T* const* b_ptrs, T* const* c_rows,
                        const typename Vec<T>::M (&m)[NV]) {
-  if constexpr (MR > 0) {
-    if (rows == MR)
-      outer_block<T, MR, NV, kTail>(r0, j, kdim, a_ptrs, b_ptrs, c_rows, m);
-    else
-      outer_rows<T, MR - 1, NV, kTail>(rows, r0, j, kdim, a_ptrs, b_ptrs, c_rows, m);
-  }
+  with_row_count<MR>(rows, [&](auto mr) {
+    outer_block<T, decltype(mr)::value, NV, kTail>(r0, j, kdim, a_ptrs, b_ptrs, c_rows, m);
+  });
 }
 
 template <typename T, int TR, int NV, bool kTail>

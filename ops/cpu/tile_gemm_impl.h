@@ -3,8 +3,23 @@
 #pragma once
 
 #include <cstdint>
+#include <type_traits>
+#include <utility>
 
 namespace limoe::ops::cpu::isa {
+
+// Calls f(std::integral_constant<int, rows>()) for rows in [1, MaxRows]: a tile's row count as the
+// compile-time constant its register block is instantiated for (nothing for rows outside). Runs
+// once per tile, outside the kdim loop.
+template <int MaxRows, typename F>
+inline void with_row_count(int rows, F&& f) {
+  if constexpr (MaxRows > 0) {
+    if (rows == MaxRows)
+      f(std::integral_constant<int, MaxRows>());
+    else
+      with_row_count<MaxRows - 1>(rows, std::forward<F>(f));
+  }
+}
 
 void tile_fma_avx2(int64_t rows, const float* const* a_rows, int64_t a_step,
                    const float* packed_b, int64_t kdim, float* const* c_rows, int64_t ncols);

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "ops/cpu/scoped_settings.h"
 #include "ops/cpu/tile_gemm.h"
 #include "ops/voxelize.h"
 
@@ -19,27 +20,9 @@
 
 namespace limoe::test {
 
-// Runs fn with `threads` ATen threads and restores the previous count.
-template <typename Fn>
-auto with_threads(int threads, Fn&& fn) {
-  const int before = at::get_num_threads();
-  at::set_num_threads(threads);
-  struct Restore {
-    int n;
-    ~Restore() { at::set_num_threads(n); }
-  } restore{before};
-  return fn();
-}
-
-// Runs fn with the tile kernels forced to `isa` (ops/cpu/tile_gemm.h) and restores the previous.
-template <typename Fn>
-auto with_tile_isa(const std::string& isa, Fn&& fn) {
-  struct Restore {
-    std::string isa;
-    ~Restore() { limoe::ops::cpu::set_tile_isa(isa); }
-  } restore{limoe::ops::cpu::set_tile_isa(isa)};
-  return fn();
-}
+// with_threads(n, fn), with_tile_isa(isa, fn): fn under a temporary thread count / tile ISA.
+using limoe::ops::cpu::with_threads;
+using limoe::ops::cpu::with_tile_isa;
 
 // True when a and b have the same shape, dtype and bytes.
 inline bool bit_identical(const at::Tensor& a, const at::Tensor& b) {
@@ -48,6 +31,16 @@ inline bool bit_identical(const at::Tensor& a, const at::Tensor& b) {
   if (a.sizes() != b.sizes() || a.scalar_type() != b.scalar_type()) return false;
   const at::Tensor ca = a.contiguous(), cb = b.contiguous();
   return std::memcmp(ca.data_ptr(), cb.data_ptr(), ca.numel() * ca.element_size()) == 0;
+}
+
+// Runs fn, which returns a pair of tensors (an output and its gradient), at 1 and at 2 ATen
+// threads and checks each member is bit-identical across the two.
+template <typename Fn>
+void check_pair_same_at_1_and_2_threads(Fn&& fn) {
+  const auto one = with_threads(1, fn);
+  const auto two = with_threads(2, fn);
+  CHECK(bit_identical(one.first, two.first));
+  CHECK(bit_identical(one.second, two.second));
 }
 
 // Largest |analytic - numeric| over the entries of inputs[which], relative to max(1, |numeric|),

@@ -176,9 +176,6 @@ TEST_CASE("scatter ops are bit-identical for 1 and 2 threads", "[ops][scatter][d
       out.backward(grad);
       return std::make_pair(out.detach(), x.grad());
     };
-    auto a = limoe::test::with_threads(1, run);
-    auto b = limoe::test::with_threads(2, run);
-    CHECK(limoe::test::bit_identical(a.first, b.first));
-    CHECK(limoe::test::bit_identical(a.second, b.second));
+    limoe::test::check_pair_same_at_1_and_2_threads(run);
   }
 }

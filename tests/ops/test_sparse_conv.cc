@@ -3,6 +3,8 @@
 // float and double), gradients vs central differences, determinism, errors.
 #include <ATen/ATen.h>
 
+#include <tuple>
+
 #include "ops/kernel_map.h"
 #include "ops/sparse_conv.h"
 #include "ops/voxelize.h"
@@ -70,6 +72,17 @@ at::Tensor dense_reference(const at::Tensor& feats, const at::Tensor& coords,
   at::Tensor x = densify(feats, coords, batches, extent, kHalf / s);
   at::Tensor y = at::conv_transpose3d(x, dense_weight(weight, K, true), {}, s, pad, 0, 1, d);
   return read_dense(y, out_coords, kHalf);
+}
+
+// sparse_conv3d_mapped forward, then backward of `grad`, from fresh leaf copies of feats and
+// weight: (output, feature gradient, weight gradient).
+std::tuple<at::Tensor, at::Tensor, at::Tensor> conv_forward_backward(const at::Tensor& feats, const at::Tensor& weight,
+                                                                     const at::Tensor& grad, const KernelMap& m) {
+  at::Tensor f = feats.clone().requires_grad_(true);
+  at::Tensor w = weight.clone().requires_grad_(true);
+  at::Tensor out = limoe::ops::sparse_conv3d_mapped(f, w, m);
+  out.backward(grad);
+  return std::make_tuple(out.detach(), f.grad(), w.grad());
 }
 
 }  // namespace
@@ -256,13 +269,7 @@ TEST_CASE("sparse conv forward and backward are bit-identical for 1 and 2 thread
     at::Tensor feats = at::randn({n_in, 32});
     at::Tensor weight = at::randn({k3, 32, 40});
     at::Tensor grad = at::randn({m->num_out(), 40});
-    auto run = [&] {
-      at::Tensor f = feats.clone().requires_grad_(true);
-      at::Tensor w = weight.clone().requires_grad_(true);
-      at::Tensor out = limoe::ops::sparse_conv3d_mapped(f, w, *m);
-      out.backward(grad);
-      return std::make_tuple(out.detach(), f.grad(), w.grad());
-    };
+    auto run = [&] { return conv_forward_backward(feats, weight, grad, *m); };
     auto a = limoe::test::with_threads(1, run);
     auto b = limoe::test::with_threads(2, run);
     auto c = limoe::test::with_threads(2, run);
@@ -289,13 +296,7 @@ TEST_CASE("sparse conv forward and backward are bit-identical under every tile I
         at::Tensor feats = at::randn({m->in_coords.size(0), cin}, at::kDouble).to(dtype);
         at::Tensor weight = at::randn({k3, cin, cout}, at::kDouble).to(dtype);
         at::Tensor grad = at::randn({m->num_out(), cout}, at::kDouble).to(dtype);
-        auto run = [&] {
-          at::Tensor f = feats.clone().requires_grad_(true);
-          at::Tensor w = weight.clone().requires_grad_(true);
-          at::Tensor out = limoe::ops::sparse_conv3d_mapped(f, w, *m);
-          out.backward(grad);
-          return std::make_tuple(out.detach(), f.grad(), w.grad());
-        };
+        auto run = [&] { return conv_forward_backward(feats, weight, grad, *m); };
         const auto want = run();
         for (const std::string& isa : limoe::ops::cpu::available_tile_isas()) {
           INFO(dtype << " " << cin << "->" << cout << " K " << (k3 == 27 ? 3 : 2) << " " << isa
