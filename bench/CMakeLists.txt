@@ -4,7 +4,8 @@
 # 1 -> 2 thread speed-up, on the real SemanticKITTI and nuScenes fixture scans.
 # limoe_bench_peak: the dense fp32 floors any bench can print against (peak_rate.h): torch::mm_out
 # and this CPU's real peak from our own AVX-512 tile GEMM.
-add_library(limoe_bench_peak STATIC peak_rate.cc)
+# (+ measure.h: the clocks, best-of-N timing and memory figures every bench shares)
+add_library(limoe_bench_peak STATIC peak_rate.cc measure.cc)
 target_link_libraries(limoe_bench_peak PUBLIC torch limoe_ops)
 limoe_warnings(limoe_bench_peak)
 
@@ -26,7 +27,7 @@ limoe_warnings(limoe_bench_corruptions)
 # limoe_bench_backbones: forward ms per scan of the paper-size MinkUNet-34, SPVCNN and FRNet on the
 # real SemanticKITTI and nuScenes fixture scans, peak memory, and the FLOP floor of the same run.
 add_executable(limoe_bench_backbones bench_backbones.cc)
-target_link_libraries(limoe_bench_backbones PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed limoe_backbones)
+target_link_libraries(limoe_bench_backbones PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed limoe_backbones limoe_bench_peak)
 target_compile_definitions(limoe_bench_backbones PRIVATE LIMOE_FIXTURES_DIR="${LIMOE_FIXTURES_DIR}"
   LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 limoe_warnings(limoe_bench_backbones)
@@ -35,7 +36,7 @@ limoe_warnings(limoe_bench_backbones)
 # limoe_bench_sms: SMS inference at paper size (FRNet + MinkUNet-34 + SPVCNN + MoE) on the real
 # nuScenes fixture scan: scans/s, ms per net, parameters and peak memory.
 add_executable(limoe_bench_sms bench_sms.cc)
-target_link_libraries(limoe_bench_sms PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed limoe_stages)
+target_link_libraries(limoe_bench_sms PRIVATE torch -Wl,--no-as-needed limoe_ops -Wl,--as-needed limoe_stages limoe_bench_peak)
 target_compile_definitions(limoe_bench_sms PRIVATE LIMOE_FIXTURES_DIR="${LIMOE_FIXTURES_DIR}"
   LIMOE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 limoe_warnings(limoe_bench_sms)

@@ -15,7 +15,10 @@
 #include <time.h>
 
 #include "backbones/precision.h"
+#include "bench/bench_args.h"
+#include "bench/measure.h"
 #include "backbones/registry.h"
+#include "backbones/single_scan.h"
 #include "limoe/config/config.h"
 #include "limoe/io/process_setup.h"
 #include "limoe/io/runtime.h"
@@ -52,18 +55,6 @@ at::Tensor read_points(const fs::path& path, int64_t stride) {
   return torch::from_blob(bytes.data(), {n, stride}, torch::kFloat).slice(1, 0, 4).clone();
 }
 
-// VmHWM / VmRSS of this process in MiB; clear_peak() restarts VmHWM from the current RSS.
-double status_mib(const std::string& field) {
-  std::ifstream f("/proc/self/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024.0;
-  return 0;
-}
-void clear_peak() {
-  std::ofstream f("/proc/self/clear_refs");
-  f << "5";
-}
 
 struct Rate {
   double wall = 0;  // GFLOP per wall second
@@ -99,32 +90,16 @@ int main(int argc, char** argv) {
   int threads = 2, reps = 3;
   std::string only, precision = "fp32";
   fs::path fixtures = LIMOE_FIXTURES_DIR;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::runtime_error(a + ": missing value");
-      return argv[++i];
-    };
-    if (a == "--threads") threads = std::stoi(next());
-    else if (a == "--reps") reps = std::stoi(next());
-    else if (a == "--net") only = next();
-    else if (a == "--fixtures") fixtures = next();
-    else if (a == "--precision") precision = next();
-    else {
-      std::cerr << "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR] "
-                   "[--precision fp32|bf16|both]\n";
-      return a == "--help" ? 0 : 2;
-    }
-  }
-  // "both": each net in fp32, then the same net folded and cast to bf16 (backbones/precision.h).
-  if (precision != "fp32" && precision != "bf16" && precision != "both")
-    throw std::invalid_argument("--precision: expected fp32, bf16 or both, got \"" + precision + "\"");
-  std::vector<bb::Precision> precisions;
-  if (precision != "bf16") precisions.push_back(bb::Precision::kFloat32);
-  if (precision != "fp32") {
-    bb::require_bf16("bench_backbones --precision " + precision);
-    precisions.push_back(bb::Precision::kBFloat16);
-  }
+  const auto stop = limoe::bench::parse_bench_args(
+      argc, argv,
+      {{"--threads", [&](const std::string& v) { threads = std::stoi(v); }},
+       {"--reps", [&](const std::string& v) { reps = std::stoi(v); }},
+       {"--net", [&](const std::string& v) { only = v; }},
+       {"--fixtures", [&](const std::string& v) { fixtures = v; }},
+       {"--precision", [&](const std::string& v) { precision = v; }}},
+      "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR] [--precision fp32|bf16|both]");
+  if (stop) return *stop;
+  const std::vector<bb::Precision> precisions = limoe::bench::precisions_from_flag(precision, "bench_backbones");
   limoe::io::configure_threads(threads);
   torch::manual_seed(0);
   std::vector<Scan> scans;
@@ -155,16 +130,13 @@ int main(int argc, char** argv) {
       double fp32_median = 0;
       for (const bb::Precision prec : precisions) {
         bb::apply_precision(*net, prec, "bench_backbones");
-        bb::BackboneInput in;
-        in.points = scan.points;
-        in.batch_index = torch::zeros({scan.points.size(0)}, torch::kLong);
-        in.batch_size = 1;
+        bb::BackboneInput in = bb::single_scan_input(scan.points);
         net->forward(in);  // warm-up (allocator, oneDNN primitives)
         // The mm rate is measured again beside each net: on a shared machine the rate of the moment
         // is the honest floor.
         const Rate rate = mm_gflops();
-        const double rss_before = status_mib("VmRSS");
-        clear_peak();
+        const double rss_before = limoe::bench::status_mib("VmRSS");
+        limoe::bench::clear_peak();
         std::vector<double> times, cpu_times;
         bb::ForwardStats stats;
         int64_t voxels = 0;
@@ -179,7 +151,7 @@ int main(int argc, char** argv) {
           stats = s;
           voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
         }
-        const double peak = status_mib("VmHWM");  // process peak RSS during the timed runs
+        const double peak = limoe::bench::status_mib("VmHWM");  // process peak RSS during the timed runs
         std::sort(times.begin(), times.end());
         std::sort(cpu_times.begin(), cpu_times.end());
         const double median = times[times.size() / 2];

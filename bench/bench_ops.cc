@@ -11,8 +11,6 @@
 // Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] [--skip-maps]
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
-#include <dlfcn.h>
-#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -28,6 +26,7 @@
 #include <vector>
 
 #include "bench/peak_rate.h"
+#include "bench/measure.h"
 #include "ops/cpu/tile_gemm.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/kernel_map.h"
@@ -129,31 +128,11 @@ std::vector<std::pair<std::string, double>>& speedups() {
   return all;
 }
 
-// Best of `reps` runs in CPU time of the calling thread: only meaningful single-threaded (ATen
-// at 1 thread, OpenBLAS at 1 thread), but then robust to a loaded machine, because time spent
-// descheduled does not count.
+// Best of `reps` runs in CPU time of the calling thread (bench/measure.h): only meaningful
+// single-threaded (ATen at 1 thread, OpenBLAS at 1 thread), but then robust to a loaded machine.
 double cpu_best_ms(int reps, const std::function<void()>& fn) {
-  auto now = [] {
-    timespec t{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
-  };
-  fn();
-  double best = 1e300;
-  for (int r = 0; r < reps; ++r) {
-    const double t0 = now();
-    fn();
-    best = std::min(best, now() - t0);
-  }
-  return best;
+  return limoe::bench::best_ms(reps, limoe::bench::thread_cpu_ms, fn);
 }
-
-// OpenBLAS's own thread count (it ignores at::set_num_threads); no-op for other BLAS.
-void set_blas_threads(int n) {
-  using Fn = void (*)(int);
-  if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
-}
-
 
 // The baseline: the same map with std::unordered_map, single-threaded, same output layout.
 struct PlainMap {
@@ -276,7 +255,7 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
     });
     auto gf = [](double fl, const Timing& t) { return fl / (t.median_ms * 1e6); };
     // Fully single-threaded, in CPU time: ours at 1 ATen thread vs OpenBLAS at 1 thread.
-    set_blas_threads(1);
+    limoe::bench::set_blas_threads(1);
     const double cf = with_threads(1, [&] { return cpu_best_ms(opt.reps, fwd); });
     const double cfb = with_threads(1, [&] { return cpu_best_ms(opt.reps, fwd_bwd); });
     const double cmm = cpu_best_ms(opt.reps, [&] { at::mm_out(y, a, b); });
@@ -285,7 +264,7 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
       at::mm_out(ga, gy, b.t());
       at::mm_out(gb, a.t(), gy);
     });
-    set_blas_threads(2);
+    limoe::bench::set_blas_threads(2);
     at::set_num_threads(2);
     const double f1t = flops / (cf * 1e6), fb1t = 3 * flops / (cfb * 1e6);
     const double f2t = gf(flops, f2), fb2t = gf(3 * flops, fb2);
@@ -376,14 +355,12 @@ int main(int argc, char** argv) {
   try {
     const Options opt = parse(argc, argv);
     at::manual_seed(0);
-    using OpenblasThreads = int (*)();
-    auto blas_threads = reinterpret_cast<OpenblasThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
     std::string load = "?";
     if (std::ifstream la("/proc/loadavg"); la) std::getline(la, load);
     std::printf("limoe_bench_ops: liblimoe_ops %s, tile kernel %s, OpenBLAS threads %d, reps %d "
                 "(median of reps after a warm-up; 1->2T from the best of alternating blocks), load average %s\n",
                 limoe::ops::library_version().c_str(), limoe::ops::cpu::tile_fma_isa(),
-                blas_threads ? blas_threads() : -1, opt.reps, load.c_str());
+                limoe::bench::blas_threads(), opt.reps, load.c_str());
     const at::Tensor kitti =
         read_scan(opt.fixtures + "/squeezesegv3/sample_data/sequences/00/velodyne/000000.bin", 4);
     const at::Tensor nusc = read_scan(

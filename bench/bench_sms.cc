@@ -16,6 +16,9 @@
 
 #include "backbones/backbone.h"
 #include "backbones/precision.h"
+#include "backbones/single_scan.h"
+#include "bench/bench_args.h"
+#include "bench/measure.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/io/process_setup.h"
@@ -30,18 +33,7 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-double status_mib(const std::string& field) {
-  std::ifstream f("/proc/self/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024.0;
-  return 0;
-}
 
-void clear_peak() {
-  std::ofstream f("/proc/self/clear_refs");
-  f << "5";
-}
 
 // The paper-size nets of configs/_base_/models (nuScenes range view), as SMS parts.
 limoe::stages::SmsConfig paper_config(const std::vector<std::string>& use) {
@@ -68,24 +60,17 @@ int run(int argc, char** argv) {
   int64_t classes = 16;
   std::string use_list = "range,voxel,point", precision = "fp32";
   fs::path fixtures = LIMOE_FIXTURES_DIR;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::runtime_error(a + ": missing value");
-      return argv[++i];
-    };
-    if (a == "--threads") threads = std::stoi(next());
-    else if (a == "--reps") reps = std::stoi(next());
-    else if (a == "--classes") classes = std::stoll(next());
-    else if (a == "--nets") use_list = next();
-    else if (a == "--fixtures") fixtures = next();
-    else if (a == "--precision") precision = next();
-    else {
-      std::cerr << "usage: bench_sms [--threads 2] [--reps 5] [--classes 16] [--nets range,voxel,point] [--fixtures DIR] "
-                   "[--precision fp32|bf16|both]\n";
-      return a == "--help" ? 0 : 2;
-    }
-  }
+  const auto stop = limoe::bench::parse_bench_args(
+      argc, argv,
+      {{"--threads", [&](const std::string& v) { threads = std::stoi(v); }},
+       {"--reps", [&](const std::string& v) { reps = std::stoi(v); }},
+       {"--classes", [&](const std::string& v) { classes = std::stoll(v); }},
+       {"--nets", [&](const std::string& v) { use_list = v; }},
+       {"--fixtures", [&](const std::string& v) { fixtures = v; }},
+       {"--precision", [&](const std::string& v) { precision = v; }}},
+      "usage: bench_sms [--threads 2] [--reps 5] [--classes 16] [--nets range,voxel,point] [--fixtures DIR] "
+      "[--precision fp32|bf16|both]");
+  if (stop) return *stop;
   std::vector<std::string> use;
   for (size_t s = 0; s <= use_list.size();) {
     const size_t e = std::min(use_list.find(',', s), use_list.size());
@@ -93,14 +78,8 @@ int run(int argc, char** argv) {
     s = e + 1;
   }
   // "both": the fp32 model, then the same model with every net folded and cast to bf16.
-  if (precision != "fp32" && precision != "bf16" && precision != "both")
-    throw std::invalid_argument("--precision: expected fp32, bf16 or both, got \"" + precision + "\"");
-  std::vector<limoe::backbones::Precision> precisions;
-  if (precision != "bf16") precisions.push_back(limoe::backbones::Precision::kFloat32);
-  if (precision != "fp32") {
-    limoe::backbones::require_bf16("bench_sms --precision " + precision);
-    precisions.push_back(limoe::backbones::Precision::kBFloat16);
-  }
+  const std::vector<limoe::backbones::Precision> precisions =
+      limoe::bench::precisions_from_flag(precision, "bench_sms");
   limoe::io::configure_threads(threads);
   torch::manual_seed(0);
   fs::path scan_path;
@@ -113,11 +92,11 @@ int run(int argc, char** argv) {
     return 1;
   }
   const limoe::data::Scan scan = limoe::data::read_nuscenes_pcd_bin(scan_path.string());
-  const double rss_start = status_mib("VmRSS");
+  const double rss_start = limoe::bench::status_mib("VmRSS");
   const limoe::stages::SmsConfig cfg = paper_config(use);
   limoe::stages::SmsModelImpl model(cfg, classes, /*load_weights=*/false);
   model.eval();
-  const double rss_model = status_mib("VmRSS");
+  const double rss_model = limoe::bench::status_mib("VmRSS");
   int64_t params = limoe::backbones::count_parameters(model);
   std::printf("SMS inference, paper size: nets");
   for (size_t i = 0; i < cfg.nets.size(); ++i)
@@ -130,10 +109,7 @@ int run(int argc, char** argv) {
               static_cast<long long>(scan.num_points()), threads, reps);
 
   torch::NoGradGuard no_grad;
-  limoe::backbones::BackboneInput in;
-  in.points = scan.points;
-  in.batch_index = torch::zeros({scan.num_points()}, torch::kLong);
-  in.batch_size = 1;
+  const limoe::backbones::BackboneInput in = limoe::backbones::single_scan_input(scan.points);
   auto run = [&](std::vector<double>* per_net) {
     std::vector<torch::Tensor> logits;
     for (size_t i = 0; i < model.nets.size(); ++i) {
@@ -154,7 +130,7 @@ int run(int argc, char** argv) {
     for (auto& net : model.nets) limoe::backbones::apply_precision(*net, prec, "bench_sms");
     const char* pn = limoe::backbones::precision_name(prec);
     run(nullptr);  // warm-up
-    clear_peak();
+    limoe::bench::clear_peak();
     std::vector<double> times, per_net(model.nets.size() + 1, 0.0);
     torch::Tensor pred;
     for (int r = 0; r < reps; ++r) {
@@ -173,7 +149,7 @@ int run(int argc, char** argv) {
     for (size_t i = 0; i < model.nets.size(); ++i)
       std::printf("| ms in %s (mean) | %s | %.0f |\n", cfg.nets[i].name.c_str(), pn, per_net[i] / reps * 1e3);
     std::printf("| ms in MoE + argmax (mean) | %s | %.2f |\n", pn, per_net.back() / reps * 1e3);
-    std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %s | %.0f |\n", pn, status_mib("VmHWM"));
+    std::printf("| peak RSS during the timed runs (MiB, VmHWM) | %s | %.0f |\n", pn, limoe::bench::status_mib("VmHWM"));
     if (prec == limoe::backbones::Precision::kFloat32) {
       fp32_median = median;
       fp32_pred = pred;

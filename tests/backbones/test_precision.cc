@@ -10,6 +10,7 @@
 
 #include "backbones/precision.h"
 #include "backbones/registry.h"
+#include "backbones/single_scan.h"
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "ops/cpu/tile_gemm.h"
@@ -24,14 +25,6 @@ namespace bb = limoe::backbones;
 namespace {
 
 const std::vector<std::string> kPrecisionNets{"minkunet34", "spvcnn34", "frnet"};
-
-bb::BackboneInput single_scan_input(const at::Tensor& points) {
-  bb::BackboneInput in;
-  in.points = points;
-  in.batch_index = at::zeros({points.size(0)}, at::kLong);
-  in.batch_size = 1;
-  return in;
-}
 
 // Gives every BatchNorm statistics of real activations: one train-mode pass without grad over
 // `in` with momentum 1, so running mean / var are the batch's (fresh BNs are identities, and a
@@ -128,7 +121,7 @@ TEST_CASE("precision: bf16 argmax agrees with fp32 on the real fixture scans", "
   for (const auto& name : kPrecisionNets) {
     for (const bool is_kitti : {true, false}) {
       DYNAMIC_SECTION(name << (is_kitti ? " SemanticKITTI 00/000000" : " nuScenes LIDAR_TOP")) {
-        const bb::BackboneInput in = single_scan_input(is_kitti ? kitti : nusc);
+        const bb::BackboneInput in = bb::single_scan_input(is_kitti ? kitti : nusc);
         auto net = calibrated_net(reduced_paper_config(name, is_kitti), in);
         const at::Tensor ref = eval_logits(*net, in);
         bb::apply_precision(*net, bb::Precision::kBFloat16, "test");

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "backbones/single_scan.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "stages/export/export_model.h"
@@ -35,14 +36,6 @@ void perturb(torch::nn::Module& m) {
     if (p.value().dim() == 1) p.value().add_(torch::randn_like(p.value()) * 0.2);
     if (p.key().find("w_gate") != std::string::npos) p.value().normal_(0, 0.5);
   }
-}
-
-bb::BackboneInput input_of(const at::Tensor& points) {
-  bb::BackboneInput in;
-  in.points = points;
-  in.batch_index = at::zeros({points.size(0)}, at::kLong);
-  in.batch_size = 1;
-  return in;
 }
 
 }  // namespace
@@ -96,9 +89,9 @@ int main(int argc, char** argv) {
       const std::string k = std::to_string(i);
       ref.insert("points_" + k, scans[i]);
       std::vector<torch::Tensor> logits;
-      for (auto& net : sms->nets) logits.push_back(net->forward(input_of(scans[i])).logits);
+      for (auto& net : sms->nets) logits.push_back(net->forward(bb::single_scan_input(scans[i])).logits);
       ref.insert("sms_" + k, sms->moe->forward(logits).fused);
-      ref.insert("single_" + k, single->head->forward(single->backbone->forward(input_of(scans[i])).point_feats));
+      ref.insert("single_" + k, single->head->forward(single->backbone->forward(bb::single_scan_input(scans[i])).point_feats));
     }
     const std::vector<char> bytes = torch::pickle_save(c10::IValue(ref));
     const std::string tmp = dir + "/reference.pt.tmp";

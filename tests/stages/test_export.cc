@@ -10,6 +10,7 @@
 
 #include "backbones/precision.h"
 #include "backbones/registry.h"
+#include "backbones/single_scan.h"
 #include "limoe/config/config.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "stages/export/export_model.h"
@@ -75,14 +76,6 @@ at::Tensor nuscenes_scan() {
       .points;
 }
 
-bb::BackboneInput input_of(const at::Tensor& points) {
-  bb::BackboneInput in;
-  in.points = points;
-  in.batch_index = at::zeros({points.size(0)}, at::kLong);
-  in.batch_size = 1;
-  return in;
-}
-
 at::Tensor run(torch::jit::Module& m, const at::Tensor& points) {
   torch::NoGradGuard no_grad;
   return m.forward({points}).toTensor();
@@ -101,7 +94,7 @@ double compare_all(torch::jit::Module& m, F native, int64_t num_classes) {
     at::Tensor ref;
     {
       torch::NoGradGuard no_grad;
-      ref = native(input_of(pts));
+      ref = native(bb::single_scan_input(pts));
     }
     at::Tensor got = run(m, pts);
     REQUIRE(got.sizes() == ref.sizes());
@@ -143,7 +136,7 @@ void check_single_view(const nlohmann::json& backbone, int64_t num_classes, uint
   at::Tensor shifted;
   {
     torch::NoGradGuard no_grad;
-    shifted = native(input_of(pts));
+    shifted = native(bb::single_scan_input(pts));
   }
   INFO("shifted " << last);
   CHECK((run(m, pts) - shifted).abs().max().item<double>() > 10 * kTol);
@@ -235,7 +228,7 @@ TEST_CASE("export: bf16 SMS ensemble stores bf16 weights and follows the native 
   };
   const std::vector<at::Tensor> scans{make_scan(5000, 13), nuscenes_scan()};
   std::vector<at::Tensor> fp32;
-  for (const auto& pts : scans) fp32.push_back(native(input_of(pts)));
+  for (const auto& pts : scans) fp32.push_back(native(bb::single_scan_input(pts)));
   for (auto& net : model->nets) bb::apply_precision(*net, bb::Precision::kBFloat16, "test");
   st::ExportInfo info;
   info.precision = "bf16";
@@ -245,7 +238,7 @@ TEST_CASE("export: bf16 SMS ensemble stores bf16 weights and follows the native 
   for (const auto& p : m.parameters()) bf16_tensors += p.scalar_type() == at::kBFloat16;
   CHECK(bf16_tensors > 20);
   for (size_t i = 0; i < scans.size(); ++i) {
-    const at::Tensor ref = native(input_of(scans[i]));
+    const at::Tensor ref = native(bb::single_scan_input(scans[i]));
     const at::Tensor got = run(m, scans[i]);
     REQUIRE(got.sizes() == ref.sizes());
     REQUIRE(got.scalar_type() == at::kFloat);
@@ -342,7 +335,7 @@ TEST_CASE("export: timing on the nuScenes sweep (tiny and paper width)", "[.expo
       };
       torch::NoGradGuard no_grad;
       at::Tensor ref, got;
-      const double native_ms = time_ms([&] { ref = model->head->forward(model->backbone->forward(input_of(pts)).point_feats); });
+      const double native_ms = time_ms([&] { ref = model->head->forward(model->backbone->forward(bb::single_scan_input(pts)).point_feats); });
       const double script_ms = time_ms([&] { got = m.forward({pts}).toTensor(); });
       WARN(net << (width.empty() ? " (paper)" : " (tiny)") << ": export " << export_s << " s, native " << native_ms
                 << " ms, exported " << script_ms << " ms, max|diff| " << (got - ref).abs().max().item<double>());
