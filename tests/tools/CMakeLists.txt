@@ -21,6 +21,36 @@ foreach(sub generate inspect demo info corrupt)
 endforeach()
 limoe_tool_test(help_bench_data ok "--scans" bench data --help)
 
+# Every subcommand's --help (those above and in the blocks below have theirs there), and for each
+# training stage and export: a config (or checkpoint) that is not one, a missing file and an
+# unknown key, each a non-zero exit naming the file and the key.
+foreach(sub models bench export pretrain-2d pretrain probe finetune convert plot)
+  limoe_tool_test(help_${sub} ok "--help" ${sub} --help)
+endforeach()
+set(STAGE_CONFIG_pretrain-2d pretrain-2d_smallcnn_tiny_synthetic.json)
+set(STAGE_KEY_pretrain-2d model.no_such_key)
+set(STAGE_CONFIG_pretrain pretrain_minkunet34-tiny_slidr-tiny_synthetic.json)
+set(STAGE_KEY_pretrain pretrain.no_such_key)
+set(STAGE_CONFIG_probe probe_minkunet34-tiny_linear-tiny_synthetic.json)
+set(STAGE_KEY_probe train.no_such_key)
+set(STAGE_CONFIG_finetune probe_minkunet34-tiny_linear-tiny_synthetic.json)
+set(STAGE_KEY_finetune train.no_such_key)
+foreach(sub pretrain-2d pretrain probe finetune)
+  limoe_tool_test(${sub}_missing_config fail "${SCRATCH}/no_such.json: config file not found"
+    ${sub} -c ${SCRATCH}/no_such.json -w ${SCRATCH}/stage_errors/${sub}_missing)
+  limoe_tool_test(${sub}_not_json fail "README.md: invalid JSON"
+    ${sub} -c ${PROJECT_SOURCE_DIR}/README.md -w ${SCRATCH}/stage_errors/${sub}_not_json)
+  limoe_tool_test(${sub}_unknown_key fail "${STAGE_KEY_${sub}}: unknown key"
+    ${sub} -c ${PROJECT_SOURCE_DIR}/configs/${STAGE_CONFIG_${sub}} --set ${STAGE_KEY_${sub}}=1
+    -w ${SCRATCH}/stage_errors/${sub}_key)
+endforeach()
+limoe_tool_test(export_missing_checkpoint fail "no/such.ckpt: no such checkpoint file or folder"
+  export --checkpoint ${SCRATCH}/no/such.ckpt --out ${SCRATCH}/stage_errors/model.pt)
+limoe_tool_test(export_not_checkpoint fail "README.md: not a LiMoE checkpoint"
+  export --checkpoint ${PROJECT_SOURCE_DIR}/README.md --out ${SCRATCH}/stage_errors/model.pt)
+limoe_tool_test(convert_unknown_format fail "unknown format \"nope\""
+  convert --from nope -i ${SCRATCH}/no_such.pth -o ${SCRATCH}/stage_errors/x.ckpt)
+
 # generate -> inspect round trip (small), and JSON output with the synthetic label map found by
 # the dataset.json manifest.
 limoe_tool_test(generate ok "wrote 2 nuscenes-like scans" generate --out ${SCRATCH}/gen --scans 2 --seed 1)
