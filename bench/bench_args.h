@@ -15,7 +15,7 @@
 namespace limoe::bench {
 
 struct BenchOption {
-  std::string flag;                              // "--reps"
+  std::string flag;                             // "--reps"
   std::function<void(const std::string&)> set;  // stores the value
 };
 
