@@ -24,6 +24,7 @@
 #include "limoe/config/config.h"
 #include "limoe/io/atomic_file.h"
 #include "limoe/io/output_guard.h"
+#include "limoe/io/resources.h"
 #include "stages/export/export_model.h"
 #include "stages/registry.h"
 #include "tools/commands.h"
@@ -61,28 +62,35 @@ DemoSizes sizes_for(const DemoArgs& a) {
   return {a.scans, 20, 512, 60, 30, 20, 100, 40, 40, 1.0, 10.0, true};
 }
 
-json tiny_backbone(const std::string& net, bool downstream) {
-  json b;
-  if (net == "frnet") {
-    b = {{"type", "frnet"}, {"num_classes", 0}, {"width", 0.25}, {"stage_blocks", {1, 1, 1, 1}}};
-  } else {
-    b = {{"type", net}, {"width", 0.25}, {"encoder_blocks", {1, 1, 1, 1}}, {"decoder_blocks", {1, 1, 1, 1}}};
-    // A slower BN average for the few-label runs (batches of 2 scans).
-    if (downstream) b["bn_momentum"] = 0.02;
-  }
-  return b;
+// The shipped synthetic-world config `stem` (configs/<stem>.json, found like every shipped file:
+// $LIMOE_CONFIG_DIR, the source tree, the installed share/limoe/configs), resolved, with `patch`
+// merged on top. The demo's patches hold only its sizes (steps, scans, seed) and its paths (data,
+// checkpoints, caches): every model and method setting comes from the config, one source for both.
+json shipped_config(const std::string& stem, const json& patch) {
+  const std::string file =
+      io::find_resource_file(io::resource_dirs("", "LIMOE_CONFIG_DIR"), {stem + ".json"}, "the demo's config " + stem + ".json");
+  json cfg = config::load_config(file);
+  config::merge_into(cfg, patch);
+  return cfg;
 }
 
-json engine(int64_t steps, int64_t batch, double lr, uint64_t seed) {
+// The demo's sizes of a training run: `steps` steps (the schedule's length), one loader worker,
+// the demo's seed, only the last checkpoint.
+json run_size(int64_t steps, uint64_t seed) {
   return {{"train",
-           {{"max_steps", steps}, {"batch_size", batch}, {"num_workers", 1}, {"seed", seed}, {"log_every", 10},
-            {"checkpoint", {{"every", 0}, {"at_end", true}, {"keep_last", 1}}}}},
-          {"optimizer", {{"type", "adamw"}, {"lr", lr}, {"weight_decay", 0.01}}},
-          {"scheduler", {{"type", "onecycle"}, {"pct_start", 0.2}, {"div_factor", 25}, {"final_div_factor", 100}}}};
+           {{"max_steps", steps}, {"num_workers", 1}, {"seed", seed}, {"log_every", 10},
+            {"checkpoint", {{"every", 0}, {"at_end", true}, {"keep_last", 1}}}}}};
 }
 
-json merged(json a, const json& b) {
-  a.update(b);
+// "range-voxel" -> "range + voxel" (the progress lines).
+std::string spelled_out(const std::string& views) {
+  std::string out;
+  for (const char c : views) out += c == '-' ? std::string(" + ") : std::string(1, c);
+  return out;
+}
+
+json patched(json a, const json& b) {
+  config::merge_into(a, b);
   return a;
 }
 
@@ -217,78 +225,65 @@ void run_demo(const DemoArgs& a) {
     }
     std::cout.rdbuf(old);
   }
-  const json data_pre = {{"train", {{"root", train}, {"label_map", "synthetic"}}}};
   const std::string sp_cache = (fs::path(a.out) / "superpixels").string();
-  const json image_encoder = {{"type", "small_cnn"}, {"width", 0.5}, {"blocks", 2}, {"feature_dim", 64}};
+  // The demo's data: its own world; the stages' other data settings (cameras, images) are the configs'.
+  // Stage 1 and CML read no validation data (pretrain ignores data.val, CML has none).
+  const json data_pre = {{"data", {{"train", {{"root", train}}}}}};
+  auto data_down = [&](double percent) {
+    return json{{"data", {{"train", {{"root", train}, {"percent", percent}}}, {"val", {{"root", val}}}}}};
+  };
+  auto init_path = [&](const std::string& run) { return json{{"path", p.ckpt(run)}}; };
 
   // ---- the image teacher (stand-in for ImageNet / DINOv2 weights)
   p.run("pretrain2d", "pretrain-2d: the small image encoder on the synthetic masks", Kind::kPretrain2d,
-        merged({{"model", {{"image_encoder", image_encoder}}}, {"data", data_pre}}, engine(z.steps_2d, 4, 0.01, a.seed)));
+        shipped_config("pretrain-2d_smallcnn_tiny_synthetic",
+                       patched(patched(data_pre, {{"data", {{"val", nullptr}}}}), run_size(z.steps_2d, a.seed))));
 
   // ---- stage 1
   for (const auto& net : nets) {
-    json cfg = {{"model", {{"backbone", tiny_backbone(net, false)}, {"image_encoder", image_encoder}, {"embed_dim", 64}}},
-                {"data", data_pre},
-                {"pretrain", {{"superpixels", {{"num_segments", 150}}}, {"superpixel_cache", sp_cache}}},
-                {"init_from",
-                 {{"path", p.ckpt("pretrain2d")},
-                  {"map", {{"image_encoder.", "image_encoder."}, {"classifier.", nullptr}}},
-                  {"allow_missing", {"backbone.", "head_2d.", "head_3d."}}}}};
+    json patch = patched(data_pre, run_size(z.steps_s1, a.seed));
+    patch["pretrain"] = {{"superpixel_cache", sp_cache}};
+    patch["init_from"] = init_path("pretrain2d");
     p.run("pretrain_" + net, "stage 1 (image-to-LiDAR) of " + net, Kind::kPretrain,
-          merged(cfg, engine(z.steps_s1, 4, 0.01, a.seed)));
+          shipped_config("pretrain_" + net + "-tiny_slidr-tiny_synthetic", patch));
   }
 
-  // ---- CML: a student per view, all three experts
-  const json s1map = {{"backbone.", "backbone."}, {"head_3d.", "head_3d."}, {"head_2d.", nullptr}, {"image_encoder.", nullptr}};
-  json experts = json::object();
-  for (const auto& net : nets)
-    experts[view.at(net)] = {{"backbone", tiny_backbone(net, false)},
-                             {"init_from", {{"path", p.ckpt("pretrain_" + net)}, {"map", s1map}}}};
-  // A CML run: `net` is the student, `use` the experts mixed.
-  auto cml = [&](const std::string& name, const std::string& net, const json& use) {
-    std::string experts_text;
-    for (const auto& u : use) experts_text += (experts_text.empty() ? "" : " + ") + u.get<std::string>();
-    json cfg = {{"model",
-                 {{"embed_dim", 64},
-                  {"experts", experts},
-                  {"use_experts", use},
-                  {"student",
-                   {{"name", view.at(net)},
-                    {"backbone", tiny_backbone(net, false)},
-                    {"init_from", {{"path", p.ckpt("pretrain_" + net)}, {"map", s1map}}}}},
-                  {"moe", {{"strategy", "moe"}}}}},
-                {"data", data_pre},
-                {"cml", {{"superpixels", {{"num_segments", 150}}}, {"superpixel_cache", sp_cache}}}};
+  // ---- CML: a student per view with the experts `use` (all three, or a pair in the ablation).
+  const std::map<std::string, std::string> pair_suffix = {{"range-voxel-point", ""},
+                                                          {"voxel-point", "-voxel-point"},
+                                                          {"range-voxel", "-range-voxel"},
+                                                          {"range-point", "-range-point"}};
+  auto cml = [&](const std::string& name, const std::string& net, const std::string& use) {
+    json patch = patched(data_pre, run_size(z.steps_cml, a.seed));
+    patch["cml"] = {{"superpixel_cache", sp_cache}};
+    for (const auto& expert : nets) patch["model"]["experts"][view.at(expert)]["init_from"] = init_path("pretrain_" + expert);
+    patch["model"]["student"]["init_from"] = init_path("pretrain_" + net);
+    const std::string experts_text = spelled_out(use);
     p.run(name, "CML: " + net + " student, " + experts_text + " experts (MoE)", Kind::kCml,
-          merged(cfg, engine(z.steps_cml, 4, 0.001, a.seed)));
+          shipped_config("cml_" + net + "-tiny_moe-tiny" + pair_suffix.at(use) + "_synthetic", patch));
   };
-  const json all_views = json::array({"range", "voxel", "point"});
   for (const auto& net : {std::string("minkunet34"), std::string("frnet"), std::string("spvcnn34")})
-    cml("cml_" + net, net, all_views);
+    cml("cml_" + net, net, "range-voxel-point");
 
-  // ---- downstream
-  auto data_down = [&](double percent) {
-    return json{{"train", {{"root", train}, {"label_map", "synthetic"}, {"percent", percent}, {"cameras", json::array({"none"})},
-                           {"load_images", false}}},
-                {"val", {{"root", val}, {"label_map", "synthetic"}, {"cameras", json::array({"none"})}, {"load_images", false}}}};
-  };
+  // ---- downstream: linear probing and fine-tuning from random init, stage 1 or CML
+  const json s1map = {{"backbone.", "backbone."}, {"head_3d.", nullptr}, {"head_2d.", nullptr}, {"image_encoder.", nullptr}};
   const json cmlmap = {{"student.backbone.", "backbone."}, {"student.head_3d.", nullptr}, {"experts.", nullptr}, {"moe.", nullptr}};
-  const json s1map_down = {{"backbone.", "backbone."}, {"head_3d.", nullptr}, {"head_2d.", nullptr}, {"image_encoder.", nullptr}};
-  auto init_of = [&](const std::string& init, const std::string& net) -> json {
+  // The whole init_from of a downstream run (replacing the config's: `_delete_`), null for random init.
+  auto init_of = [&](const std::string& init, const std::string& run) -> json {
     if (init == "random") return nullptr;
-    if (init == "stage1") return {{"path", p.ckpt("pretrain_" + net)}, {"map", s1map_down}, {"allow_missing", json::array({"head."})}};
-    return {{"path", p.ckpt("cml_" + net)}, {"map", cmlmap}, {"allow_missing", json::array({"head."})}};
+    return {{"_delete_", true}, {"path", p.ckpt(run)}, {"map", init == "stage1" ? s1map : cmlmap},
+            {"allow_missing", json::array({"head."})}};
+  };
+  auto run_of = [](const std::string& init, const std::string& net) {
+    return (init == "stage1" ? "pretrain_" : "cml_") + net;
   };
   const std::map<std::string, std::string> init_label = {{"random", "random init"}, {"stage1", "stage 1"}, {"cml", "CML"}};
   json lp = json::object(), ft = json::object();
   auto probe = [&](const std::string& net, const std::string& init) {
-    json cfg = {{"model", {{"backbone", tiny_backbone(net, false)}}},
-                {"data", data_down(z.lp_percent)},
-                {"probe", {{"loss", {{"ce", 1.0}, {"lovasz", 2.0}}}, {"cache_features", true}}},
-                {"init_from", init_of(init, net)}};
-    lp[net][init] = p.run("lp_" + net + "_" + init,
-                          "linear probing of " + net + " (" + init_label.at(init) + ")", Kind::kProbe,
-                          merged(cfg, engine(z.steps_lp, 2, 0.01, a.seed)));
+    json patch = patched(data_down(z.lp_percent), run_size(z.steps_lp, a.seed));
+    patch["init_from"] = init_of(init, run_of(init, net));
+    lp[net][init] = p.run("lp_" + net + "_" + init, "linear probing of " + net + " (" + init_label.at(init) + ")",
+                          Kind::kProbe, shipped_config("probe_" + net + "-tiny_linear-tiny_synthetic", patch));
   };
   for (const auto& init : {"random", "stage1", "cml"}) probe("minkunet34", init);
   if (z.all_nets_lp)
@@ -298,54 +293,38 @@ void run_demo(const DemoArgs& a) {
   std::ostringstream pct;
   pct << z.percent;
   auto finetune = [&](const std::string& name, const std::string& what, const json& init_from) {
-    json e = engine(z.steps_ft, 2, 0.01, a.seed);
-    e["optimizer"]["groups"] = json::array({{{"prefix", "backbone."}, {"lr", 0.001}}});
-    json cfg = {{"model", {{"backbone", tiny_backbone("minkunet34", true)}}},
-                {"data", data_down(z.percent)},
-                {"finetune", {{"loss", {{"ce", 1.0}, {"lovasz", 2.0}}}}},
-                {"init_from", init_from}};
+    json patch = patched(data_down(z.percent), run_size(z.steps_ft, a.seed));
+    patch["init_from"] = init_from;
     return p.run(name, "fine-tuning minkunet34 at " + pct.str() + " % labels (" + what + ")", Kind::kFinetune,
-                 merged(cfg, e));
+                 shipped_config("finetune_minkunet34-tiny_1pct-tiny_synthetic", patch));
   };
   for (const auto& init : {"random", "stage1", "cml"})
-    ft[init] = finetune("ft_minkunet34_" + std::string(init), init_label.at(init), init_of(init, "minkunet34"));
+    ft[init] = finetune("ft_minkunet34_" + std::string(init), init_label.at(init), init_of(init, run_of(init, "minkunet34")));
 
-  // An SMS run over the nets `use`, each from its all-experts CML student.
-  auto sms_run = [&](const std::string& name, const json& use) {
-    json sms_nets = json::object();
-    std::string nets_text;
-    for (const auto& net : nets) {
-      const bool range = net == "frnet";
-      sms_nets[view.at(net)] = {
-          {"backbone", tiny_backbone(net, true)},
-          {"loss", view.at(net)},
-          {"init_from",
-           {{"path", p.ckpt("cml_" + net)},
-            {"map", cmlmap},
-            {"allow_missing",
-             range ? json::array({"backbone.decode_head.", "backbone.frustum_heads."}) : json::array({"backbone.head."})}}}};
-    }
-    for (const auto& u : use) nets_text += (nets_text.empty() ? "" : " + ") + u.get<std::string>();
-    json sms_cfg = {{"model", {{"nets", sms_nets}, {"use", use}, {"moe", {{"strategy", "moe"}}}}},
-                    {"data", data_down(z.percent)},
-                    {"sms", {{"backbone_lr", 0.001}}}};
+  // An SMS run over the nets `use` (a "range-voxel-point" name), each from its all-experts CML student.
+  const std::map<std::string, std::string> sms_stem = {
+      {"range-voxel-point", "sms_frnet-minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic"},
+      {"voxel-point", "sms_minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic"},
+      {"range-voxel", "sms_frnet-minkunet34-tiny_moe-tiny-1pct_synthetic"},
+      {"range-point", "sms_frnet-spvcnn34-tiny_moe-tiny-1pct_synthetic"}};
+  auto sms_run = [&](const std::string& name, const std::string& use) {
+    json patch = patched(data_down(z.percent), run_size(z.steps_sms, a.seed));
+    for (const auto& net : nets) patch["model"]["nets"][view.at(net)]["init_from"] = init_path("cml_" + net);
+    const std::string nets_text = spelled_out(use);
     return p.run(name, "SMS: " + nets_text + " nets from their CML students at " + pct.str() + " % labels", Kind::kSms,
-                 merged(sms_cfg, engine(z.steps_sms, 2, 0.01, a.seed)));
+                 shipped_config(sms_stem.at(use), patch));
   };
-  const json sms = sms_run("sms", all_views);
+  const json sms = sms_run("sms", "range-voxel-point");
 
   // ---- expert-subset ablation (--ablation): CML with each pair of experts (MinkUNet student,
   // fine-tuned alone) and SMS with each pair of nets.
   json ablation = json::object();
   if (a.ablation) {
-    for (const auto& [pair, use] : {std::pair{std::string("voxel-point"), json::array({"voxel", "point"})},
-                                    std::pair{std::string("range-voxel"), json::array({"range", "voxel"})},
-                                    std::pair{std::string("range-point"), json::array({"range", "point"})}}) {
-      cml("cml_minkunet34_" + pair, "minkunet34", use);
+    for (const std::string pair : {"voxel-point", "range-voxel", "range-point"}) {
+      cml("cml_minkunet34_" + pair, "minkunet34", pair);
       ablation["cml"][pair] = finetune("ft_minkunet34_cml_" + pair, "CML with " + pair + " experts",
-                                       {{"path", p.ckpt("cml_minkunet34_" + pair)}, {"map", cmlmap},
-                                        {"allow_missing", json::array({"head."})}});
-      ablation["sms"][pair] = sms_run("sms_" + pair, use);
+                                       init_of("cml", "cml_minkunet34_" + pair));
+      ablation["sms"][pair] = sms_run("sms_" + pair, pair);
     }
     ablation["cml"]["range-voxel-point"] = ft["cml"];
     ablation["sms"]["range-voxel-point"] = sms;
