@@ -65,22 +65,11 @@ if [[ ! -f "$OUT/data/val/dataset.json" ]]; then
   "$BIN" $T generate --out "$OUT/data/val" --preset nuscenes-like --layout kitti --scans $N_VAL --seed 1000 --cameras 1 >/dev/null
 fi
 TRAIN="$OUT/data/train"; VAL="$OUT/data/val"
-CFG="$OUT/configs"; mkdir -p "$CFG"
 
-tiny() {  # tiny backbone JSON of a registry name
-  case "$1" in
-    frnet) echo '{"type": "frnet", "num_classes": 0, "width": 0.25, "stage_blocks": [1, 1, 1, 1]}' ;;
-    minkunet34) echo '{"type": "minkunet34", "width": 0.25, "encoder_blocks": [1, 1, 1, 1], "decoder_blocks": [1, 1, 1, 1]}' ;;
-    spvcnn34) echo '{"type": "spvcnn34", "width": 0.25, "encoder_blocks": [1, 1, 1, 1], "decoder_blocks": [1, 1, 1, 1]}' ;;
-  esac
-}
-engine() {  # engine keys: steps batch lr seed
-  cat <<EOF
-  "train": {"max_steps": $1, "batch_size": $2, "num_workers": 1, "seed": $4, "log_every": 10,
-            "checkpoint": {"every": 0, "at_end": true}},
-  "optimizer": {"type": "adamw", "lr": $3, "weight_decay": 0.01},
-  "scheduler": {"type": "onecycle", "pct_start": 0.2, "div_factor": 25, "final_div_factor": 100}
-EOF
+# Every run is a shipped synthetic-world config (configs/*-tiny*_synthetic.json, the settings the demo
+# runs too) with only this script's sizes, seeds and paths set on top.
+size() {  # size <steps> <seed>: the --set arguments of a run's length and seed
+  echo --set train.max_steps=$1 --set train.num_workers=1 --set train.seed=$2 --set train.log_every=10
 }
 run() {  # run <name> <subcommand> <config> [args...]: skipped when <name>/done exists
   local name="$1" cmd="$2" cfg="$3"; shift 3
@@ -103,99 +92,53 @@ run() {  # run <name> <subcommand> <config> [args...]: skipped when <name>/done 
 ckpt() { echo "$OUT/runs/$1/checkpoints/last.ckpt"; }
 
 # ---------- 2. image teacher ----------
-cat >"$CFG/pretrain2d.json" <<EOF
-{"model": {"image_encoder": {"type": "small_cnn", "width": 0.5, "blocks": 2, "feature_dim": 64}},
- "data": {"train": {"root": "$TRAIN"}},
-$(engine $STEPS_2D 4 0.01 0)}
-EOF
-run pretrain2d pretrain-2d "$CFG/pretrain2d.json"
+run pretrain2d pretrain-2d configs/pretrain-2d_smallcnn_tiny_synthetic.json $(size $STEPS_2D 0) \
+  --set data.train.root="$TRAIN" --set data.val=null
 
 # ---------- 3. stage 1 ----------
 for net in frnet minkunet34 spvcnn34; do
-  cat >"$CFG/pretrain_$net.json" <<EOF
-{"model": {"backbone": $(tiny $net),
-           "image_encoder": {"type": "small_cnn", "width": 0.5, "blocks": 2, "feature_dim": 64}, "embed_dim": 64},
- "data": {"train": {"root": "$TRAIN"}},
- "pretrain": {"superpixels": {"num_segments": 150}, "superpixel_cache": "$OUT/superpixels"},
- "init_from": {"path": "$(ckpt pretrain2d)", "map": {"image_encoder.": "image_encoder.", "classifier.": null},
-               "allow_missing": ["backbone.", "head_2d.", "head_3d."]},
-$(engine $STEPS_S1 4 0.01 0)}
-EOF
-  run "pretrain_$net" pretrain "$CFG/pretrain_$net.json"
+  run "pretrain_$net" pretrain "configs/pretrain_$net-tiny_slidr-tiny_synthetic.json" $(size $STEPS_S1 0) \
+    --set data.train.root="$TRAIN" --set pretrain.superpixel_cache="$OUT/superpixels" \
+    --set init_from.path="$(ckpt pretrain2d)"
 done
 
 # ---------- 4. CML ----------
 declare -A VIEW=([frnet]=range [minkunet34]=voxel [spvcnn34]=point)
-S1MAP='{"backbone.": "backbone.", "head_3d.": "head_3d.", "head_2d.": null, "image_encoder.": null}'
-cml_config() {  # cml_config <student net> <experts json list> <file>
-  local s=$1 experts=$2
-  cat >"$3" <<EOF
-{"model": {"embed_dim": 64,
-           "experts": {"range": {"backbone": $(tiny frnet), "init_from": {"path": "$(ckpt pretrain_frnet)", "map": $S1MAP}},
-                       "voxel": {"backbone": $(tiny minkunet34), "init_from": {"path": "$(ckpt pretrain_minkunet34)", "map": $S1MAP}},
-                       "point": {"backbone": $(tiny spvcnn34), "init_from": {"path": "$(ckpt pretrain_spvcnn34)", "map": $S1MAP}}},
-           "use_experts": $experts,
-           "student": {"name": "${VIEW[$s]}", "backbone": $(tiny $s), "init_from": {"path": "$(ckpt pretrain_$s)", "map": $S1MAP}},
-           "moe": {"strategy": "moe"}},
- "data": {"train": {"root": "$TRAIN"}},
- "cml": {"superpixels": {"num_segments": 150}, "superpixel_cache": "$OUT/superpixels"},
-$(engine $STEPS_CML 4 0.001 0)}
-EOF
+cml_run() {  # cml_run <name> <student net> <config suffix: "" or -<view>-<view>>
+  run "$1" cml "configs/cml_$2-tiny_moe-tiny$3_synthetic.json" $(size $STEPS_CML 0) \
+    --set data.train.root="$TRAIN" --set cml.superpixel_cache="$OUT/superpixels" \
+    --set model.experts.range.init_from.path="$(ckpt pretrain_frnet)" \
+    --set model.experts.voxel.init_from.path="$(ckpt pretrain_minkunet34)" \
+    --set model.experts.point.init_from.path="$(ckpt pretrain_spvcnn34)" \
+    --set model.student.init_from.path="$(ckpt pretrain_$2)"
 }
-for s in minkunet34 frnet spvcnn34; do
-  cml_config $s '["range", "voxel", "point"]' "$CFG/cml_$s.json"
-  run "cml_$s" cml "$CFG/cml_$s.json"
-done
-for pair in voxel-point range-voxel range-point; do
-  cml_config minkunet34 "[\"${pair%-*}\", \"${pair#*-}\"]" "$CFG/cml_minkunet34_$pair.json"
-  run "cml_minkunet34_$pair" cml "$CFG/cml_minkunet34_$pair.json"
-done
+for s in minkunet34 frnet spvcnn34; do cml_run "cml_$s" $s ""; done
+for pair in voxel-point range-voxel range-point; do cml_run "cml_minkunet34_$pair" minkunet34 "-$pair"; done
 
 # ---------- 5. downstream at 1 % ----------
-DATA_DOWN="\"data\": {\"train\": {\"root\": \"$TRAIN\", \"percent\": $PERCENT, \"cameras\": [\"none\"]},
-                      \"val\": {\"root\": \"$VAL\", \"cameras\": [\"none\"]}}"
-finetune_config() {  # finetune_config <init_from json or null> <seed> <file>
-  cat >"$3" <<EOF
-{"model": {"backbone": $(tiny minkunet34 | sed 's/}$/, "bn_momentum": 0.02}/')},
- $DATA_DOWN,
- "finetune": {"loss": {"ce": 1.0, "lovasz": 2.0}},
- "init_from": $1,
-$(engine $STEPS_DOWN 2 0.01 $2 | sed 's/"weight_decay": 0.01}/"weight_decay": 0.01, "groups": [{"prefix": "backbone.", "lr": 0.001}]}/')}
-EOF
-}
+DATA_DOWN=(--set data.train.root="$TRAIN" --set data.train.percent=$PERCENT --set data.val.root="$VAL")
+S1MAP='{"backbone.": "backbone.", "head_3d.": null, "head_2d.": null, "image_encoder.": null}'
 CMLMAP='{"student.backbone.": "backbone.", "student.head_3d.": null, "experts.": null, "moe.": null}'
-sms_config() {  # sms_config <nets json list> <seed> <file> [voxel student run]
-  local vrun=${4:-cml_minkunet34}
-  cat >"$3" <<EOF
-{"model": {"nets": {
-   "range": {"backbone": $(tiny frnet), "loss": "range",
-             "init_from": {"path": "$(ckpt cml_frnet)", "map": $CMLMAP, "allow_missing": ["backbone.decode_head.", "backbone.frustum_heads."]}},
-   "voxel": {"backbone": $(tiny minkunet34 | sed 's/}$/, "bn_momentum": 0.02}/'), "loss": "voxel",
-             "init_from": {"path": "$(ckpt $vrun)", "map": $CMLMAP, "allow_missing": ["backbone.head."]}},
-   "point": {"backbone": $(tiny spvcnn34 | sed 's/}$/, "bn_momentum": 0.02}/'), "loss": "point",
-             "init_from": {"path": "$(ckpt cml_spvcnn34)", "map": $CMLMAP, "allow_missing": ["backbone.head."]}}},
-   "use": $1, "moe": {"strategy": "moe"}},
- $DATA_DOWN,
- "sms": {"backbone_lr": 0.001},
-$(engine $STEPS_DOWN 2 0.01 $2)}
-EOF
+ft_run() {  # ft_run <name> <seed> <init_from JSON or null>
+  run "$1" finetune configs/finetune_minkunet34-tiny_1pct-tiny_synthetic.json $(size $STEPS_DOWN $2) "${DATA_DOWN[@]}" \
+    --set init_from="$3"
+}
+declare -A SMS_CONFIG=([range-voxel-point]=frnet-minkunet34-spvcnn34 [voxel-point]=minkunet34-spvcnn34
+                       [range-voxel]=frnet-minkunet34 [range-point]=frnet-spvcnn34)
+sms_run() {  # sms_run <name> <seed> <nets: range-voxel-point or a pair>
+  run "$1" sms "configs/sms_${SMS_CONFIG[$3]}-tiny_moe-tiny-1pct_synthetic.json" $(size $STEPS_DOWN $2) "${DATA_DOWN[@]}" \
+    --set model.nets.range.init_from.path="$(ckpt cml_frnet)" \
+    --set model.nets.voxel.init_from.path="$(ckpt cml_minkunet34)" \
+    --set model.nets.point.init_from.path="$(ckpt cml_spvcnn34)"
 }
 for seed in $SEEDS; do
-  finetune_config null $seed "$CFG/ft_random_s$seed.json"
-  run "ft_random_s$seed" finetune "$CFG/ft_random_s$seed.json"
-  finetune_config "{\"path\": \"$(ckpt pretrain_minkunet34)\", \"map\": {\"backbone.\": \"backbone.\", \"head_3d.\": null, \"head_2d.\": null, \"image_encoder.\": null}, \"allow_missing\": [\"head.\"]}" \
-    $seed "$CFG/ft_stage1_s$seed.json"
-  run "ft_stage1_s$seed" finetune "$CFG/ft_stage1_s$seed.json"
+  ft_run "ft_random_s$seed" $seed null
+  ft_run "ft_stage1_s$seed" $seed "{\"path\": \"$(ckpt pretrain_minkunet34)\", \"map\": $S1MAP, \"allow_missing\": [\"head.\"]}"
   for c in cml_minkunet34 cml_minkunet34_voxel-point cml_minkunet34_range-voxel cml_minkunet34_range-point; do
-    finetune_config "{\"path\": \"$(ckpt $c)\", \"map\": $CMLMAP, \"allow_missing\": [\"head.\"]}" $seed "$CFG/ft_${c}_s$seed.json"
-    run "ft_${c}_s$seed" finetune "$CFG/ft_${c}_s$seed.json"
+    ft_run "ft_${c}_s$seed" $seed "{\"path\": \"$(ckpt $c)\", \"map\": $CMLMAP, \"allow_missing\": [\"head.\"]}"
   done
-  sms_config '["range", "voxel", "point"]' $seed "$CFG/sms_all_s$seed.json"
-  run "sms_all_s$seed" sms "$CFG/sms_all_s$seed.json"
-  for pair in voxel-point range-voxel range-point; do
-    sms_config "[\"${pair%-*}\", \"${pair#*-}\"]" $seed "$CFG/sms_${pair}_s$seed.json"
-    run "sms_${pair}_s$seed" sms "$CFG/sms_${pair}_s$seed.json"
-  done
+  sms_run "sms_all_s$seed" $seed range-voxel-point
+  for pair in voxel-point range-voxel range-point; do sms_run "sms_${pair}_s$seed" $seed $pair; done
 done
 # Expert loadings of the main CML run (eval gates on 40 training scans) and of SMS seed 0.
 first_seed=${SEEDS%% *}

@@ -17,7 +17,7 @@ struct GlobalOptions {
   std::function<void()> action;
 };
 
-void register_info_commands(CLI::App& app, GlobalOptions& global);   // info
+void register_info_commands(CLI::App& app, GlobalOptions& global);   // info, config
 void register_models_command(CLI::App& app, GlobalOptions& global);  // models
 void register_data_commands(CLI::App& app, GlobalOptions& global);   // generate, inspect
 void register_bench_commands(CLI::App& app, GlobalOptions& global);  // bench data

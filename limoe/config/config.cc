@@ -133,6 +133,70 @@ Json parse_file(const std::string& path) {
   }
 }
 
+Json load_recursive(const fs::path& path, std::vector<std::string>& stack);
+
+// The base list of a "_base_" value at `where` in `file`: one string or a list of strings.
+std::vector<std::string> base_entries(const Json& bases, const std::string& file, const std::string& where) {
+  if (bases.is_string()) return {bases.get<std::string>()};
+  if (!bases.is_array()) throw std::runtime_error(file + ": " + where + "\"_base_\" must be a string or a list of strings");
+  std::vector<std::string> out;
+  for (const auto& b : bases) {
+    if (!b.is_string()) throw std::runtime_error(file + ": " + where + "\"_base_\" entries must be strings");
+    out.push_back(b.get<std::string>());
+  }
+  return out;
+}
+
+// One nested base "FILE#a.b": FILE (relative to `from`) resolved, then its subtree at the JSON
+// path a.b (the whole file without "#"). The subtree must be an object: it is the base the
+// nested object's own keys merge onto.
+Json nested_base(const std::string& spec, const fs::path& from, const std::string& where, std::vector<std::string>& stack) {
+  const auto hash = spec.find('#');
+  const std::string file = spec.substr(0, hash);
+  Json node = load_recursive(from.parent_path() / file, stack);
+  if (hash != std::string::npos) {
+    const std::string selector = spec.substr(hash + 1);
+    size_t start = 0;
+    while (start <= selector.size()) {
+      const size_t dot = std::min(selector.find('.', start), selector.size());
+      const std::string key = selector.substr(start, dot - start);
+      if (key.empty() || !node.is_object() || !node.contains(key))
+        throw std::runtime_error(from.string() + ": " + where + "\"_base_\": \"" + spec + "\": " + file +
+                                 " has no key path \"" + selector + "\"");
+      Json next = node[key];
+      node = std::move(next);
+      start = dot + 1;
+    }
+  }
+  if (!node.is_object())
+    throw std::runtime_error(from.string() + ": " + where + "\"_base_\": \"" + spec + "\" is not a JSON object");
+  return node;
+}
+
+// Resolves every "_base_" held by an object below the top of `j` (the top one is the file's own,
+// load_recursive's): depth-first, the named subtrees merge in list order, the object's own keys
+// (their nested bases resolved first) on top. `where` is the JSON path of `j` ("" or "a.b.").
+void resolve_nested_bases(Json& j, const std::string& where, const fs::path& file, std::vector<std::string>& stack) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!it.value().is_object()) continue;
+    const std::string here = where + it.key() + ".";
+    Json& obj = it.value();
+    resolve_nested_bases(obj, here, file, stack);
+    if (!obj.contains("_base_")) continue;
+    Json merged = Json::object();
+    for (const auto& spec : base_entries(obj["_base_"], file.string(), here))
+      merge_into(merged, nested_base(spec, file, here, stack));
+    obj.erase("_base_");
+    // "_delete_" speaks of what the object inherits from the file's own bases, not of its nested
+    // base: the own keys merge onto the nested base, and the marker stays for the merge after.
+    const bool replaces = obj.contains("_delete_") && obj["_delete_"] == true;
+    obj.erase("_delete_");
+    merge_into(merged, obj);
+    if (replaces) merged["_delete_"] = true;
+    obj = std::move(merged);
+  }
+}
+
 Json load_recursive(const fs::path& path, std::vector<std::string>& stack) {
   const std::string canon = fs::weakly_canonical(path).string();
   // The stack holds the files being loaded, outermost first: meeting one again is a cycle, named
@@ -152,16 +216,11 @@ Json load_recursive(const fs::path& path, std::vector<std::string>& stack) {
   if (!self.is_object()) throw std::runtime_error(path.string() + ": a config must be a JSON object");
   Json merged = Json::object();
   if (self.contains("_base_")) {
-    Json bases = self["_base_"];
-    if (bases.is_string()) bases = Json::array({bases});
-    if (!bases.is_array()) throw std::runtime_error(path.string() + ": \"_base_\" must be a string or a list of strings");
-    for (const auto& b : bases) {
-      if (!b.is_string()) throw std::runtime_error(path.string() + ": \"_base_\" entries must be strings");
-      fs::path base_path = path.parent_path() / b.get<std::string>();
-      merge_into(merged, load_recursive(base_path, stack));
-    }
+    for (const auto& b : base_entries(self["_base_"], path.string(), ""))
+      merge_into(merged, load_recursive(path.parent_path() / b, stack));
     self.erase("_base_");
   }
+  resolve_nested_bases(self, "", path, stack);
   merge_into(merged, self);
   stack.pop_back();
   return merged;

@@ -21,6 +21,9 @@ using Json = nlohmann::json;
 // Loads `path`, resolving "_base_" (a string or a list of paths relative to the file) depth-first:
 // bases merge in list order, then the file's own keys on top. Objects merge key by key; any other
 // value (arrays included) replaces. An object holding "_delete_": true replaces instead of merging.
+// Nested bases: an object below the top may hold its own "_base_" ("FILE" or "FILE#a.b", or a list):
+// the object of FILE (relative to this file) at the key path a.b (the whole file without "#") is
+// the base its own keys merge onto, e.g. "backbone": {"_base_": "_base_/models/frnet.json#model.backbone"}.
 // Cycles, missing files and JSON syntax errors throw naming the file (and line for syntax errors);
 // so do a key given twice in one object and a number too large for a double (e.g. 1e999), both
 // naming the key's JSON path (docs/reliability.md section 4).

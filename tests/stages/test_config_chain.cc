@@ -29,8 +29,9 @@ struct ChainConfig {
   nlohmann::json cfg; // resolved
 };
 
-// Position in the chain: stage 1, then CML, then the labelled stages.
+// Position in the chain: the image teacher, stage 1, then CML, then the labelled stages.
 int chain_rank(const std::string& stage) {
+  if (stage == "pretrain-2d") return -1;
   if (stage == "pretrain") return 0;
   if (stage == "cml") return 1;
   return 2;
@@ -38,6 +39,7 @@ int chain_rank(const std::string& stage) {
 
 // The stages whose checkpoints a stage may start from.
 std::set<std::string> producers_of(const std::string& stage) {
+  if (stage == "pretrain") return {"pretrain-2d"};
   if (stage == "cml") return {"pretrain"};
   if (stage == "sms") return {"cml"};
   if (stage == "finetune" || stage == "probe") return {"pretrain", "cml"};
@@ -51,24 +53,34 @@ std::string stage_of_file(const std::string& file) {
   return best;
 }
 
-// Every paper-size top-level config (not the synthetic-world ones), in chain order.
+// The top-level configs of configs/, the paper-size ones or the synthetic-world ones, in chain order.
+std::vector<ChainConfig> shipped_configs(bool synthetic) {
+  std::vector<ChainConfig> v;
+  for (const auto& e : fs::directory_iterator(limoe::test::source_path("configs"))) {
+    const std::string file = e.path().filename().string();
+    if (!e.is_regular_file() || e.path().extension() != ".json" ||
+        (file.find("synthetic") != std::string::npos) != synthetic)
+      continue;
+    ChainConfig c;
+    c.stem = e.path().stem().string();
+    c.stage = stage_of_file(file);
+    c.cfg = limoe::config::resolve_config(e.path().string(), {});
+    v.push_back(std::move(c));
+  }
+  std::sort(v.begin(), v.end(), [](const ChainConfig& a, const ChainConfig& b) {
+    return std::make_pair(chain_rank(a.stage), a.stem) < std::make_pair(chain_rank(b.stage), b.stem);
+  });
+  return v;
+}
+
 const std::vector<ChainConfig>& paper_configs() {
-  static const std::vector<ChainConfig> all = [] {
-    std::vector<ChainConfig> v;
-    for (const auto& e : fs::directory_iterator(limoe::test::source_path("configs"))) {
-      const std::string file = e.path().filename().string();
-      if (!e.is_regular_file() || e.path().extension() != ".json" || file.find("synthetic") != std::string::npos) continue;
-      ChainConfig c;
-      c.stem = e.path().stem().string();
-      c.stage = stage_of_file(file);
-      c.cfg = limoe::config::resolve_config(e.path().string(), {});
-      v.push_back(std::move(c));
-    }
-    std::sort(v.begin(), v.end(), [](const ChainConfig& a, const ChainConfig& b) {
-      return std::make_pair(chain_rank(a.stage), a.stem) < std::make_pair(chain_rank(b.stage), b.stem);
-    });
-    return v;
-  }();
+  static const std::vector<ChainConfig> all = shipped_configs(false);
+  return all;
+}
+
+// The synthetic-world configs: the demo's (configs/README.md) and the tiny variants beside them.
+const std::vector<ChainConfig>& synthetic_configs() {
+  static const std::vector<ChainConfig> all = shipped_configs(true);
   return all;
 }
 
@@ -148,20 +160,17 @@ nlohmann::json tiny_run_config(nlohmann::json c, const fs::path& root) {
   return c;
 }
 
-}  // namespace
-
-TEST_CASE("paper configs: every init_from names the last checkpoint of a config of the stage before",
-          "[configs][chain]") {
+// Every init_from of `configs` names the last checkpoint of a config among them of a stage before.
+void check_links(const std::vector<ChainConfig>& configs, const std::string& first_stage, int min_links) {
   std::map<std::string, std::string> stage_of;
-  for (const auto& c : paper_configs()) stage_of[c.stem] = c.stage;
-  REQUIRE(paper_configs().size() >= 40);
+  for (const auto& c : configs) stage_of[c.stem] = c.stage;
   int links = 0;
-  for (const auto& c0 : paper_configs()) {
+  for (const auto& c0 : configs) {
     nlohmann::json cfg = c0.cfg;
     std::vector<std::pair<std::string, nlohmann::json*>> inits;
     collect_init_from(cfg, "", inits);
-    // Stage 1 starts from the teacher file only; every later stage loads an earlier one.
-    if (c0.stage == "pretrain") CHECK(inits.empty());
+    // The first stage starts from a teacher file only; every later stage loads an earlier one.
+    if (c0.stage == first_stage) CHECK(inits.empty());
     for (auto& [p, init] : inits) {
       const std::string path = init->value("path", "");
       INFO(c0.stem << ": " << p << ".path = " << path);
@@ -172,15 +181,15 @@ TEST_CASE("paper configs: every init_from names the last checkpoint of a config 
       ++links;
     }
   }
-  CHECK(links >= 60);
+  CHECK(links >= min_links);
 }
 
-TEST_CASE("paper configs run in chain order at tiny width, one step each, loading what the stage before wrote",
-          "[configs][chain][slow]") {
-  const fs::path root = limoe::test::scratch_dir("config_chain");
+// Runs `configs` in chain order at tiny width, one step each, under <scratch>/<name>/work_dirs.
+void run_chain(const std::vector<ChainConfig>& configs, const std::string& name) {
+  const fs::path root = limoe::test::scratch_dir(name);
   fs::remove_all(root / "work_dirs");
   std::set<std::string> written;
-  for (const auto& c0 : paper_configs()) {
+  for (const auto& c0 : configs) {
     INFO(c0.stem);
     nlohmann::json c = tiny_run_config(c0.cfg, root);
     std::vector<std::pair<std::string, nlohmann::json*>> inits;
@@ -192,5 +201,25 @@ TEST_CASE("paper configs run in chain order at tiny width, one step each, loadin
     CHECK(fs::exists(dir / "checkpoints" / "last.ckpt"));
     written.insert(c0.stem);
   }
-  CHECK(written.size() == paper_configs().size());
+  CHECK(written.size() == configs.size());
+}
+
+}  // namespace
+
+TEST_CASE("shipped configs: every init_from names the last checkpoint of a config of the stage before",
+          "[configs][chain]") {
+  REQUIRE(paper_configs().size() >= 40);
+  check_links(paper_configs(), "pretrain", 60);
+  REQUIRE(synthetic_configs().size() >= 25);
+  check_links(synthetic_configs(), "pretrain-2d", 40);
+}
+
+TEST_CASE("paper configs run in chain order at tiny width, one step each, loading what the stage before wrote",
+          "[configs][chain][slow]") {
+  run_chain(paper_configs(), "config_chain");
+}
+
+TEST_CASE("synthetic-world configs (the demo's) run in chain order, one step each, loading what the stage before wrote",
+          "[configs][chain][slow]") {
+  run_chain(synthetic_configs(), "config_chain_synthetic");
 }

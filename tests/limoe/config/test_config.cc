@@ -32,6 +32,44 @@ TEST_CASE("_base_ files merge depth-first, the file on top, overrides last", "[c
   CHECK_FALSE(cfg.contains("_base_"));
 }
 
+TEST_CASE("a nested _base_ takes a subtree of another file as the base of one object", "[config]") {
+  auto dir = limoe::test::scratch_dir("config_nested");
+  write(dir / "_base_/net.json", R"({"model": {"backbone": {"type": "frnet", "width": 1.0, "blocks": [2, 2]}}, "lr": 9})");
+  write(dir / "_base_/tiny.json", R"({"_base_": "net.json", "model": {"backbone": {"width": 0.25}}})");
+  write(dir / "_base_/init.json", R"({"path": "a.ckpt", "map": {"backbone.": "backbone."}})");
+  write(dir / "top.json", R"({"_base_": "_base_/net.json",
+                             "nets": {"range": {"backbone": {"_base_": "_base_/tiny.json#model.backbone", "blocks": [1]},
+                                                "init_from": {"_base_": ["_base_/init.json"], "path": "b.ckpt"}}},
+                             "model": {"backbone": {"_base_": "_base_/tiny.json#model.backbone", "width": 0.5}}})");
+  const auto cfg = limoe::config::load_config((dir / "top.json").string());
+  // The subtree of tiny.json (net.json under it) is the base; the object's own keys on top.
+  CHECK(cfg["nets"]["range"]["backbone"] == nlohmann::json({{"type", "frnet"}, {"width", 0.25}, {"blocks", {1}}}));
+  CHECK(cfg["nets"]["range"]["init_from"] == nlohmann::json({{"path", "b.ckpt"}, {"map", {{"backbone.", "backbone."}}}}));
+  // Only the selected subtree comes in: tiny.json's "lr" stays out of "nets".
+  CHECK_FALSE(cfg["nets"]["range"]["backbone"].contains("lr"));
+  // A nested object with a base merges onto the top-level base like any other key.
+  CHECK(cfg["model"]["backbone"]["width"] == 0.5);
+  CHECK(cfg["lr"] == 9);
+  CHECK(cfg.dump().find("_base_") == std::string::npos);
+  // "_delete_" beside a nested base drops what the file's own bases put there, not the nested base.
+  write(dir / "replace.json", R"({"_base_": "_base_/net.json",
+                                 "model": {"backbone": {"_delete_": true, "_base_": "_base_/init.json", "path": "c"}}})");
+  CHECK(limoe::config::load_config((dir / "replace.json").string())["model"]["backbone"] ==
+        nlohmann::json({{"path", "c"}, {"map", {{"backbone.", "backbone."}}}}));
+
+  write(dir / "bad_path.json", R"({"a": {"_base_": "_base_/net.json#model.head"}})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "bad_path.json").string()),
+                    Catch::Contains("bad_path.json") && Catch::Contains("a.\"_base_\"") && Catch::Contains("model.head"));
+  write(dir / "not_object.json", R"({"a": {"_base_": "_base_/net.json#lr"}})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "not_object.json").string()),
+                    Catch::Contains("not_object.json") && Catch::Contains("not a JSON object"));
+  write(dir / "loop.json", R"({"a": {"_base_": "loop.json#a"}})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "loop.json").string()), Catch::Contains("cycle"));
+  write(dir / "bad_type.json", R"({"a": {"_base_": 3}})");
+  CHECK_THROWS_WITH(limoe::config::load_config((dir / "bad_type.json").string()),
+                    Catch::Contains("bad_type.json") && Catch::Contains("must be a string or a list"));
+}
+
 TEST_CASE("config errors name the file and the problem", "[config][errors]") {
   auto dir = limoe::test::scratch_dir("config_err");
   write(dir / "a.json", R"({"_base_": "b.json"})");
