@@ -24,7 +24,7 @@ limoe_tool_test(help_bench_data ok "--scans" bench data --help)
 # Every subcommand's --help (those above and in the blocks below have theirs there), and for each
 # training stage and export: a config (or checkpoint) that is not one, a missing file and an
 # unknown key, each a non-zero exit naming the file and the key.
-foreach(sub models bench export pretrain-2d pretrain probe finetune convert plot)
+foreach(sub models bench export pretrain-2d pretrain probe finetune convert plot config)
   limoe_tool_test(help_${sub} ok "--help" ${sub} --help)
 endforeach()
 set(STAGE_CONFIG_pretrain-2d pretrain-2d_smallcnn_tiny_synthetic.json)
@@ -48,6 +48,12 @@ limoe_tool_test(export_missing_checkpoint fail "no/such.ckpt: no such checkpoint
   export --checkpoint ${SCRATCH}/no/such.ckpt --out ${SCRATCH}/stage_errors/model.pt)
 limoe_tool_test(export_not_checkpoint fail "README.md: not a LiMoE checkpoint"
   export --checkpoint ${PROJECT_SOURCE_DIR}/README.md --out ${SCRATCH}/stage_errors/model.pt)
+# config: a nested _base_ resolved (the SMS voxel net's backbone from the tiny MinkUNet base), an
+# override applied, a missing file named.
+limoe_tool_test(config_resolves ok "\"stem_channels\": 32" config ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic.json)
+limoe_tool_test(config_override ok "\"max_steps\": 7" config
+  ${PROJECT_SOURCE_DIR}/configs/sms_frnet-minkunet34-spvcnn34-tiny_moe-tiny-1pct_synthetic.json --set train.max_steps=7)
+limoe_tool_test(config_missing fail "no_such.json: config file not found" config ${SCRATCH}/no_such.json)
 limoe_tool_test(convert_unknown_format fail "unknown format \"nope\""
   convert --from nope -i ${SCRATCH}/no_such.pth -o ${SCRATCH}/stage_errors/x.ckpt)
 
