@@ -104,6 +104,8 @@ list(APPEND LIMOE_CORE_SOURCES
   io/pth/pth_file.cc
   io/pth/pth_fuzz.cc
   io/pth/unpickler.cc
+  io/pth/zip_directory.cc
+  io/pth/torch_archive_check.cc
 )
 
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})

@@ -5,7 +5,14 @@
 #   scripts/sanitize.sh --targets "ops_tests limoe_tests" [--filter CATCH_SPEC]
 #                                                        only those targets; each test binary is run
 #                                                        once, all its cases in one process
+#   scripts/sanitize.sh --targets limoe_train --ctest '^tool\.'
+#                                                        build those targets, then run the ctest tests
+#                                                        matching the regex (the tool tests run the
+#                                                        sanitized limoe_train of build-asan/)
 #   --no-lock                                            build without the machine's build lock
+# Whenever ctest runs, every sanitizer report is also written to build-asan/sanitizer-reports/ and
+# the run fails when one is there: a tool test that expects limoe_train to fail would otherwise
+# pass on the exit status of a sanitizer abort.
 # The build takes the same lock as every build on the machine (flock /tmp/limoe_build.lock) unless
 # --no-lock. Either way it runs under `nice -n 19` with at most $JOBS (default 2) jobs, so it only
 # takes idle CPU, and without ccache: its objects (other flags) can never be shared with the normal
@@ -15,13 +22,14 @@
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${BUILD_DIR:-$ROOT/build-asan}
-TARGETS="" FILTER="" LOCK=(flock /tmp/limoe_build.lock)
+TARGETS="" FILTER="" CTEST_REGEX="" LOCK=(flock /tmp/limoe_build.lock)
 while [ $# -gt 0 ]; do
   case $1 in
     --targets) TARGETS=$2; shift 2 ;;
     --filter) FILTER=$2; shift 2 ;;
+    --ctest) CTEST_REGEX=$2; shift 2 ;;
     --no-lock) LOCK=(); shift ;;
-    -h|--help) sed -n 2,15p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,22p "$0"; exit 0 ;;
     *) echo "sanitize.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -47,10 +55,23 @@ for t in $TARGETS; do build_args+=(--target "$t"); done
 "${LOCK[@]}" nice -n 19 cmake --build "$BUILD" -j"$JOBS" "${build_args[@]}"
 
 cd "$BUILD"
-if [ -z "$TARGETS" ]; then
+# ctest_with_reports ARGS...: ctest under nice, reports collected in $BUILD/sanitizer-reports.
+ctest_with_reports() {
+  local reports=$BUILD/sanitizer-reports rc n
+  rm -rf "$reports" && mkdir -p "$reports"
+  set +e
+  ASAN_OPTIONS="$ASAN_OPTIONS:log_path=$reports/asan" UBSAN_OPTIONS="$UBSAN_OPTIONS:log_path=$reports/ubsan" \
+    nice -n 19 ctest -j"$JOBS" --output-on-failure "$@" ${CTEST_ARGS:-}
+  rc=$?
+  set -e
+  n=$(find "$reports" -type f | wc -l)
+  echo "sanitize.sh: ctest $* exit $rc; sanitizer reports: $n (in $reports)"
+  [ "$rc" -eq 0 ] && [ "$n" -eq 0 ]
+}
+if [ -z "$TARGETS" ] || [ -n "$CTEST_REGEX" ]; then
   # tests/python load liblimoe_ops into an uninstrumented Python (ASan must be the first library
   # of a process), so they are left out here; the C++ side of every op is in ops_tests.
-  nice -n 19 ctest -j"$JOBS" -E '^python' --output-on-failure ${CTEST_ARGS:-}
+  ctest_with_reports -E '^python' ${CTEST_REGEX:+-R "$CTEST_REGEX"}
   exit $?
 fi
 status=0

@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/pth/torch_archive_check.h"
 #include "stages/engine/key_list.h"
 
 namespace limoe::stages {
@@ -131,6 +132,9 @@ Checkpoint load_checkpoint(const std::string& path) {
   const char* payload = file.data() + kHeaderBytes;
   if (checksum(payload, length) != sum)
     throw std::runtime_error(path + ": corrupt checkpoint (checksum mismatch)");
+  // The checksum only proves the bytes are the ones written; a file written wrong (or made to
+  // match) must still not reach LibTorch's unpickler, which trusts every length in the pickle.
+  io::pth::check_torch_archive(payload, length, path);
 
   Checkpoint c;
   std::string field = "payload";
@@ -231,6 +235,7 @@ std::string optimizer_state(torch::optim::Optimizer& optimizer) {
 
 void load_optimizer_state(torch::optim::Optimizer& optimizer, const std::string& bytes, const std::string& source) {
   if (bytes.empty()) throw std::runtime_error(source + ": checkpoint holds no optimizer state");
+  io::pth::check_torch_archive(bytes.data(), bytes.size(), source + " (optimizer state)");
   try {
     torch::serialize::InputArchive archive;
     archive.load_from(bytes.data(), bytes.size());

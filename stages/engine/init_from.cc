@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/pth/torch_archive_check.h"
 #include "stages/engine/key_list.h"
 #include "limoe/io/strings.h"
 
@@ -67,6 +68,7 @@ StateDict read_model_weights(const std::string& path) {
   const std::string bytes = io::read_file(path);
   if (bytes.size() < 4 || bytes[0] != 'P' || bytes[1] != 'K')
     throw std::runtime_error(path + ": neither a LiMoE checkpoint nor a torch archive");
+  io::pth::check_torch_archive(bytes.data(), bytes.size(), path);  // before LibTorch's unpickler
   StateDict out;
   try {
     torch::serialize::InputArchive archive;

@@ -54,6 +54,7 @@ list(APPEND LIMOE_TEST_SOURCES
 # --- pth interop ---
 list(APPEND LIMOE_TEST_SOURCES
   io/test_pth.cc
+  io/test_torch_archive_check.cc
 )
 limoe_add_test_binary(limoe_tests ${LIMOE_TEST_SOURCES})
 target_link_libraries(limoe_tests PRIVATE limoe_core)

@@ -69,6 +69,39 @@ void write_bytes(const fs::path& p, const std::string& s) {
   std::ofstream(p, std::ios::binary | std::ios::trunc).write(s.data(), static_cast<std::streamsize>(s.size()));
 }
 
+// `bytes` with the 4-byte length in front of the pickled string `text` set to 2^30: a pickle that
+// claims a gigabyte-long string (what made LibTorch's unpickler allocate for minutes).
+std::string with_huge_string_length(std::string bytes, const std::string& text) {
+  const size_t at = bytes.find(text);
+  REQUIRE(at != std::string::npos);
+  REQUIRE(at >= 5);
+  REQUIRE(bytes[at - 5] == 'X');  // BINUNICODE
+  bytes.replace(at - 4, 4, std::string("\x00\x00\x00\x40", 4));
+  return bytes;
+}
+
+// The checkpoint envelope around `payload` as checkpoint.h documents it, with the FNV-1a
+// checksum over little-endian 64-bit words and then the tail bytes.
+std::string checkpoint_envelope(const std::string& payload) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  size_t i = 0;
+  for (; i + 8 <= payload.size(); i += 8) {
+    uint64_t w = 0;
+    for (int b = 7; b >= 0; --b) w = (w << 8) | static_cast<unsigned char>(payload[i + b]);
+    h = (h ^ w) * 0x100000001b3ULL;
+  }
+  for (; i < payload.size(); ++i) h = (h ^ static_cast<unsigned char>(payload[i])) * 0x100000001b3ULL;
+  std::string out = "LIMOECKP";
+  auto put = [&](uint64_t v, int n) {
+    for (int b = 0; b < n; ++b) out += static_cast<char>((v >> (8 * b)) & 0xFF);
+  };
+  put(1, 4);
+  put(0, 4);
+  put(payload.size(), 8);
+  put(h, 8);
+  return out + payload;
+}
+
 }  // namespace
 
 TEST_CASE("Checkpoint round trip keeps every field bit for bit", "[stages][checkpoint]") {
@@ -164,6 +197,34 @@ TEST_CASE("Truncated, corrupt and foreign checkpoints give errors naming the fil
   write_bytes(empty, "");
   CHECK_THROWS_WITH(load_checkpoint(empty.string()), Catch::Contains("empty file"));
   CHECK_THROWS_WITH(load_checkpoint((dir / "missing.ckpt").string()), Catch::Contains("missing.ckpt"));
+}
+
+TEST_CASE("A checkpoint whose checksum matches but whose pickle lies is refused before LibTorch reads it",
+          "[stages][checkpoint][errors]") {
+  const auto dir = limoe::test::scratch_dir("ckpt_lying_pickle");
+  SrcNet net;
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(0.01));
+  const std::string good = (dir / "good.ckpt").string();
+  const Checkpoint sample = sample_checkpoint(*net, opt);
+  save_checkpoint(good, sample);
+  const std::string bytes = limoe::io::read_file(good);
+  REQUIRE(checkpoint_envelope(bytes.substr(32)) == bytes);  // the envelope above is the real one
+
+  const auto lying = dir / "lying.ckpt";
+  write_bytes(lying, checkpoint_envelope(with_huge_string_length(bytes.substr(32), sample.config)));
+  CHECK_THROWS_WITH(load_checkpoint(lying.string()),
+                    Catch::StartsWith(lying.string() + ": malformed torch archive: data.pkl offset ") &&
+                        Catch::Contains("(BINUNICODE)") && Catch::Contains("string of 1073741824 bytes"));
+  // The same archive outside the envelope, as init_from reads plain torch archives.
+  const auto plain = dir / "lying.pt";
+  write_bytes(plain, with_huge_string_length(bytes.substr(32), sample.config));
+  CHECK_THROWS_WITH(read_model_weights(plain.string()),
+                    Catch::StartsWith(plain.string() + ": malformed torch archive: data.pkl") &&
+                        Catch::Contains("string of 1073741824 bytes"));
+  // The optimizer state is a torch archive of its own inside the checkpoint.
+  CHECK_THROWS_WITH(load_optimizer_state(opt, sample.optimizer.substr(0, sample.optimizer.size() / 2), good),
+                    Catch::StartsWith(good + " (optimizer state): malformed torch archive: "));
+  CHECK(load_checkpoint(good).step == 123);
 }
 
 TEST_CASE("Model and optimizer state that do not fit are reported, not loaded", "[stages][checkpoint][errors]") {

@@ -17,6 +17,7 @@
 #include <unordered_set>
 
 #include "limoe/io/pth/pickler.h"
+#include "limoe/io/pth/zip_directory.h"
 
 namespace limoe::io::pth {
 
@@ -57,105 +58,6 @@ class FileInput final : public caffe2::serialize::ReadAdapterInterface {
   size_t size_;
 };
 
-class BytesInput final : public caffe2::serialize::ReadAdapterInterface {
- public:
-  BytesInput(const void* data, size_t size) : data_(static_cast<const uint8_t*>(data)), size_(size) {}
-  size_t size() const override { return size_; }
-  size_t read(uint64_t pos, void* buf, size_t n, const char*) const override {
-    if (pos >= size_) return 0;
-    n = std::min<uint64_t>(n, size_ - pos);
-    std::memcpy(buf, data_ + pos, n);
-    return n;
-  }
-
- private:
-  const uint8_t* data_;
-  size_t size_;
-};
-
-// --- a look at the zip's central directory before miniz allocates anything ---
-
-struct ZipEntry {
-  std::string name;
-  uint64_t uncompressed = 0;
-  uint16_t method = 0;
-};
-
-uint64_t get_le(const uint8_t* p, int n) {
-  uint64_t v = 0;
-  for (int i = 0; i < n; ++i) v |= static_cast<uint64_t>(p[i]) << (8 * i);
-  return v;
-}
-
-// Lists the entries (names and uncompressed sizes). Returns false when the directory cannot be
-// understood; the reader then reports miniz's own error.
-bool scan_zip(const caffe2::serialize::ReadAdapterInterface& in, uint64_t max_entries, std::vector<ZipEntry>& out) {
-  const uint64_t size = in.size();
-  if (size < 22) return false;
-  const uint64_t tail_len = std::min<uint64_t>(size, 22 + 65535);
-  std::vector<uint8_t> tail(tail_len);
-  if (in.read(size - tail_len, tail.data(), tail_len) != tail_len) return false;
-  int64_t eocd = -1;
-  for (int64_t i = static_cast<int64_t>(tail_len) - 22; i >= 0; --i)
-    if (get_le(&tail[i], 4) == 0x06054b50) {
-      eocd = i;
-      break;
-    }
-  if (eocd < 0) return false;
-  uint64_t entries = get_le(&tail[eocd + 10], 2);
-  uint64_t cd_size = get_le(&tail[eocd + 12], 4);
-  uint64_t cd_offset = get_le(&tail[eocd + 16], 4);
-  if (entries == 0xFFFF || cd_size == 0xFFFFFFFF || cd_offset == 0xFFFFFFFF) {
-    const uint64_t eocd_abs = size - tail_len + static_cast<uint64_t>(eocd);
-    if (eocd_abs < 20) return false;
-    uint8_t loc[20];
-    if (in.read(eocd_abs - 20, loc, 20) != 20 || get_le(loc, 4) != 0x07064b50) return false;
-    const uint64_t z64 = get_le(loc + 8, 8);
-    uint8_t rec[56];
-    if (z64 > size || size - z64 < 56 || in.read(z64, rec, 56) != 56 || get_le(rec, 4) != 0x06064b50) return false;
-    entries = get_le(rec + 32, 8);
-    cd_size = get_le(rec + 40, 8);
-    cd_offset = get_le(rec + 48, 8);
-  }
-  if (entries > max_entries || cd_offset > size || cd_size > size - cd_offset) return false;
-  std::vector<uint8_t> cd(static_cast<size_t>(cd_size));
-  if (cd_size && in.read(cd_offset, cd.data(), cd.size()) != cd.size()) return false;
-  size_t p = 0;
-  for (uint64_t e = 0; e < entries; ++e) {
-    if (cd.size() - p < 46 || get_le(&cd[p], 4) != 0x02014b50) return false;
-    ZipEntry z;
-    z.method = static_cast<uint16_t>(get_le(&cd[p + 10], 2));
-    uint64_t comp = get_le(&cd[p + 20], 4);
-    z.uncompressed = get_le(&cd[p + 24], 4);
-    const size_t name_len = get_le(&cd[p + 28], 2), extra_len = get_le(&cd[p + 30], 2), comment_len = get_le(&cd[p + 32], 2);
-    uint64_t offset = get_le(&cd[p + 42], 4);
-    if (cd.size() - p - 46 < name_len + extra_len + comment_len) return false;
-    z.name.assign(reinterpret_cast<const char*>(&cd[p + 46]), name_len);
-    // ZIP64 extra field: 64-bit values for the fields that hold 0xFFFFFFFF, in this order.
-    size_t x = p + 46 + name_len;
-    const size_t x_end = x + extra_len;
-    while (x + 4 <= x_end) {
-      const uint64_t id = get_le(&cd[x], 2), len = get_le(&cd[x + 2], 2);
-      if (x + 4 + len > x_end) return false;
-      if (id == 0x0001) {
-        size_t q = x + 4;
-        auto next = [&](uint64_t& field) {
-          if (field != 0xFFFFFFFF) return true;
-          if (q + 8 > x + 4 + len) return false;
-          field = get_le(&cd[q], 8);
-          q += 8;
-          return true;
-        };
-        if (!next(z.uncompressed) || !next(comp) || !next(offset)) return false;
-      }
-      x += 4 + len;
-    }
-    out.push_back(std::move(z));
-    p += 46 + name_len + extra_len + comment_len;
-  }
-  return true;
-}
-
 // --- the file's first bytes ---
 
 void check_magic(const uint8_t* head, size_t n, const std::string& name) {
@@ -186,7 +88,8 @@ PthFile read_archive(std::shared_ptr<caffe2::serialize::ReadAdapterInterface> in
   }
   std::vector<ZipEntry> entries;
   std::unordered_map<std::string, uint64_t> sizes;  // full entry name -> uncompressed bytes
-  if (scan_zip(*in, options.max_records, entries)) {
+  // A directory that cannot be understood is left to miniz, whose own error is then reported.
+  if (list_zip_entries(*in, options.max_records, entries).empty()) {
     for (const auto& e : entries) {
       if (e.uncompressed > options.max_record_bytes)
         throw PthError(name + ": zip entry " + e.name + " holds " + std::to_string(e.uncompressed) +
@@ -245,39 +148,18 @@ PthFile read_archive(std::shared_ptr<caffe2::serialize::ReadAdapterInterface> in
 
   std::unordered_map<std::string, PickleValue> loaded;  // storage key -> 1-D tensor over it
   auto load_storage = [&](const PickleValue& pid) -> PickleValue {
-    if (pid.kind() != PickleKind::kTuple || pid.items().size() != 5)
-      throw PthError("persistent id is " + pid.describe() + ", not ('storage', type, key, location, numel)");
-    const auto& f = pid.items();
-    if (!f[0].is_string() || f[0].as_string() != "storage") throw PthError("persistent id kind is " + f[0].describe());
-    at::ScalarType dtype = at::kByte;
-    if (f[1].kind() != PickleKind::kGlobal ||
-        !(f[1].module() == "torch" && (storage_class_dtype(f[1].name(), dtype) || f[1].name() == "UntypedStorage")))
-      throw PthError("unsupported storage type " + f[1].describe());
-    if (!f[2].is_string()) throw PthError("storage key is " + f[2].describe());
-    if (f[4].kind() != PickleKind::kInt || f[4].as_int() < 0) throw PthError("storage size is " + f[4].describe());
-    const std::string& key = f[2].as_string();
-    const int64_t numel = f[4].as_int();
-    auto it = loaded.find(key);
+    const StorageId id = parse_storage_id(pid);
+    auto it = loaded.find(id.key);
     if (it != loaded.end()) {
-      if (it->second.as_tensor().scalar_type() != dtype)
-        throw PthError("storage " + key + " is used with two dtypes");
-      if (it->second.as_tensor().numel() != numel) throw PthError("storage " + key + " is used with two sizes");
+      storage_tensor(id, it->second.as_tensor().storage(), "data/" + id.key, it->second.as_tensor());
       return it->second;
     }
-    const std::string rec = "data/" + key;
+    const std::string rec = "data/" + id.key;
     if (!reader->hasRecord(rec)) throw PthError("storage record " + rec + " is missing from the archive");
-    const int64_t item = static_cast<int64_t>(c10::elementSize(dtype));
-    if (numel > (int64_t{1} << 62) / item) throw PthError("storage " + key + " is impossibly large");
-    const uint64_t need = static_cast<uint64_t>(numel * item);
     auto [ptr, n] = record(rec, "storage");
-    if (n < need)
-      throw PthError("storage record " + rec + " holds " + std::to_string(n) + " bytes but " +
-                     std::to_string(numel) + " " + c10::toString(dtype) + " elements need " + std::to_string(need));
     c10::Storage storage(c10::Storage::use_byte_size_t(), n, std::move(ptr), nullptr, false);
-    at::Tensor whole = at::empty({0}, at::TensorOptions().dtype(dtype));
-    whole.set_(storage, 0, {numel}, {1});
-    PickleValue v = PickleValue::tensor(whole);
-    loaded.emplace(key, v);
+    PickleValue v = PickleValue::tensor(storage_tensor(id, storage, rec));
+    loaded.emplace(id.key, v);
     return v;
   };
   try {
@@ -340,7 +222,7 @@ PthFile read_pth(const std::string& path, const PthReadOptions& options) {
 }
 
 PthFile read_pth_bytes(const void* data, size_t size, const std::string& name, const PthReadOptions& options) {
-  return read_archive(std::make_shared<BytesInput>(data, size), name, options);
+  return read_archive(std::make_shared<MemoryZipInput>(data, size), name, options);
 }
 
 StateDict find_state_dict(const PickleValue& root, const std::string& name) {

@@ -2,6 +2,8 @@
 // a table of the few globals a checkpoint needs as real values. Nothing is executed or imported.
 #include "limoe/io/pth/unpickler.h"
 
+#include "limoe/io/pth/pickler.h"
+
 #include <ATen/ops/empty.h>
 #include <c10/util/Exception.h>
 
@@ -732,6 +734,40 @@ at::Tensor view_storage(const at::Tensor& storage, int64_t offset, const std::ve
   } catch (const c10::Error& e) {
     throw PthError("tensor view rejected: " + std::string(e.what_without_backtrace()));
   }
+}
+
+StorageId parse_storage_id(const PickleValue& pid) {
+  if (pid.kind() != PickleKind::kTuple || pid.items().size() != 5)
+    throw PthError("persistent id is " + pid.describe() + ", not ('storage', type, key, location, numel)");
+  const auto& f = pid.items();
+  if (!f[0].is_string() || f[0].as_string() != "storage") throw PthError("persistent id kind is " + f[0].describe());
+  StorageId id;
+  if (f[1].kind() != PickleKind::kGlobal ||
+      !(f[1].module() == "torch" && (storage_class_dtype(f[1].name(), id.dtype) || f[1].name() == "UntypedStorage")))
+    throw PthError("unsupported storage type " + f[1].describe());
+  if (!f[2].is_string()) throw PthError("storage key is " + f[2].describe());
+  if (f[4].kind() != PickleKind::kInt || f[4].as_int() < 0) throw PthError("storage size is " + f[4].describe());
+  id.key = f[2].as_string();
+  id.numel = f[4].as_int();
+  const int64_t item = static_cast<int64_t>(c10::elementSize(id.dtype));
+  if (id.numel > (int64_t{1} << 62) / item) throw PthError("storage " + id.key + " is impossibly large");
+  id.bytes = static_cast<uint64_t>(id.numel * item);
+  return id;
+}
+
+at::Tensor storage_tensor(const StorageId& id, const c10::Storage& storage, const std::string& record,
+                          const at::Tensor& earlier) {
+  if (earlier.defined()) {
+    if (earlier.scalar_type() != id.dtype) throw PthError("storage " + id.key + " is used with two dtypes");
+    if (earlier.numel() != id.numel) throw PthError("storage " + id.key + " is used with two sizes");
+  }
+  if (storage.nbytes() < id.bytes)
+    throw PthError("storage record " + record + " holds " + std::to_string(storage.nbytes()) + " bytes but " +
+                   std::to_string(id.numel) + " " + c10::toString(id.dtype) + " elements need " +
+                   std::to_string(id.bytes));
+  at::Tensor whole = at::empty({0}, at::TensorOptions().dtype(id.dtype));
+  whole.set_(storage, 0, {id.numel}, {1});
+  return whole;
 }
 
 PickleValue unpickle(const uint8_t* data, size_t size, const PersistentLoader& load_persistent,

@@ -24,6 +24,23 @@ struct PickleLimits {
 // storage. Throws on a bad id; the message is reported with the pickle offset.
 using PersistentLoader = std::function<PickleValue(const PickleValue& pid)>;
 
+// A checked torch persistent id: the storage's key (its record is <folder>/<key>), dtype
+// (torch.UntypedStorage: bytes), element count and byte size.
+struct StorageId {
+  std::string key;
+  at::ScalarType dtype = at::kByte;
+  int64_t numel = 0;
+  uint64_t bytes = 0;
+};
+// Throws PthError naming the problem: not a 5-tuple, not 'storage', an unknown storage type, a
+// key that is not a str, a negative or impossibly large size.
+StorageId parse_storage_id(const PickleValue& pid);
+// What a loader hands back for `id`: a 1-D tensor over the whole `storage`. Throws PthError
+// naming `record` when the storage holds fewer than id.bytes bytes, or when `earlier` (the
+// tensor an earlier id with the same key gave, if defined) has another dtype or size.
+at::Tensor storage_tensor(const StorageId& id, const c10::Storage& storage, const std::string& record,
+                          const at::Tensor& earlier = {});
+
 // Runs the pickle in data[0, size) and returns the value at STOP. Known globals become values
 // (collections.OrderedDict, set/frozenset, _codecs.encode bytes, torch._utils._rebuild_tensor_v2
 // / _rebuild_tensor / _rebuild_parameter(_with_state), torch._tensor._rebuild_from_type(_v2));
