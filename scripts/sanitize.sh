@@ -10,6 +10,8 @@
 #                                                        matching the regex (the tool tests run the
 #                                                        sanitized limoe_train of build-asan/)
 #   --no-lock                                            build without the machine's build lock
+#   --no-build                                           run the tests of build-asan/ as it is (while
+#                                                        another sanitize.sh still builds other targets)
 # Whenever ctest runs, every sanitizer report is also written to build-asan/sanitizer-reports/ and
 # the run fails when one is there: a tool test that expects limoe_train to fail would otherwise
 # pass on the exit status of a sanitizer abort.
@@ -22,14 +24,15 @@
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${BUILD_DIR:-$ROOT/build-asan}
-TARGETS="" FILTER="" CTEST_REGEX="" LOCK=(flock /tmp/limoe_build.lock)
+TARGETS="" FILTER="" CTEST_REGEX="" BUILD_STEP=1 LOCK=(flock /tmp/limoe_build.lock)
 while [ $# -gt 0 ]; do
   case $1 in
     --targets) TARGETS=$2; shift 2 ;;
     --filter) FILTER=$2; shift 2 ;;
     --ctest) CTEST_REGEX=$2; shift 2 ;;
     --no-lock) LOCK=(); shift ;;
-    -h|--help) sed -n 2,22p "$0"; exit 0 ;;
+    --no-build) BUILD_STEP=0; shift ;;
+    -h|--help) sed -n 2,24p "$0"; exit 0 ;;
     *) echo "sanitize.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -48,11 +51,13 @@ for t in $TARGETS; do build_args+=(--target "$t"); done
 # Warnings are not errors here: the sanitizers change inlining, and g++ then warns about code the
 # normal build compiles cleanly (the normal build keeps -Werror). The test binaries run at build time too (catch_discover_tests lists their cases), under the
 # options above.
-"${LOCK[@]}" nice -n 19 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DPython3_EXECUTABLE=/usr/bin/python3 -DCMAKE_CXX_FLAGS="$FLAGS" -DLIMOE_WERROR=OFF \
-  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-  -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
-"${LOCK[@]}" nice -n 19 cmake --build "$BUILD" -j"$JOBS" "${build_args[@]}"
+if [ "$BUILD_STEP" = 1 ]; then
+  "${LOCK[@]}" nice -n 19 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DPython3_EXECUTABLE=/usr/bin/python3 -DCMAKE_CXX_FLAGS="$FLAGS" -DLIMOE_WERROR=OFF \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
+  "${LOCK[@]}" nice -n 19 cmake --build "$BUILD" -j"$JOBS" "${build_args[@]}"
+fi
 
 cd "$BUILD"
 # ctest_with_reports ARGS...: ctest under nice, reports collected in $BUILD/sanitizer-reports.
@@ -82,7 +87,8 @@ for t in $TARGETS; do
   echo "sanitize.sh: running $bin ${FILTER:-(all cases)}"
   set +e
   start=$SECONDS
-  (cd "$BUILD" && nice -n 19 "$bin" ${FILTER:+"$FILTER"})
+  # CATCH_ARGS: more Catch options, e.g. "-d yes" to print each case's time as it ends.
+  (cd "$BUILD" && nice -n 19 "$bin" ${FILTER:+"$FILTER"} ${CATCH_ARGS:-})
   rc=$?
   set -e
   # 77: a fixture-only binary found no fixtures (skipped).

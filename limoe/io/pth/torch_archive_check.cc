@@ -22,7 +22,8 @@ struct ArchiveRecord {
 // Where each entry's data starts; throws the problem (without the file name) when a local
 // header or the data lies outside the bytes or disagrees with the directory.
 std::map<std::string, ArchiveRecord> locate_records(const uint8_t* data, size_t size,
-                                                    const std::vector<ZipEntry>& entries) {
+                                                    const std::vector<ZipEntry>& entries,
+                                                    const ArchiveCheckLimits& limits) {
   std::map<std::string, ArchiveRecord> out;
   for (const auto& e : entries) {
     const std::string what = "zip entry " + e.name;
@@ -42,6 +43,13 @@ std::map<std::string, ArchiveRecord> locate_records(const uint8_t* data, size_t 
     if (e.method == 0 && e.compressed != e.uncompressed)
       throw PthError(what + " is stored but declares " + std::to_string(e.compressed) + " bytes stored and " +
                      std::to_string(e.uncompressed) + " uncompressed");
+    // LibTorch allocates the inflated size before inflating: a few compressed bytes claiming
+    // gigabytes cost gigabytes. Deflate expands at most 1032 times (its longest match is 258
+    // bytes for 2 bits), plus a few bytes of block headers.
+    if (e.method == 8 && (e.uncompressed > limits.max_inflated_bytes || e.uncompressed > e.compressed * 1032 + 64))
+      throw PthError(what + " claims " + std::to_string(e.uncompressed) + " bytes inflated from " +
+                     std::to_string(e.compressed) + " (deflate expands at most 1032 times; limit " +
+                     std::to_string(limits.max_inflated_bytes) + " bytes)");
     if (!out.emplace(e.name, ArchiveRecord{&e, data + start}).second) throw PthError(what + " appears twice");
   }
   return out;
@@ -93,7 +101,7 @@ void check_torch_archive(const void* data, size_t size, const std::string& name,
       bad("zip entry " + e.name + " is not inside the archive's folder " + top + "/");
   std::map<std::string, ArchiveRecord> records;
   try {
-    records = locate_records(bytes, size, entries);
+    records = locate_records(bytes, size, entries, limits);
   } catch (const PthError& e) {
     bad(e.what());
   }

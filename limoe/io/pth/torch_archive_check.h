@@ -16,11 +16,13 @@ struct ArchiveCheckLimits {
   PickleLimits pickle;
   uint64_t max_pickle_bytes = uint64_t{1} << 28;  // data.pkl, constants.pkl (ours hold a few kB)
   uint64_t max_records = 1u << 20;                // zip entries
+  uint64_t max_inflated_bytes = uint64_t{1} << 28;  // a compressed entry (code/), inflated
 };
 
 // Throws PthError "<name>: malformed torch archive: <problem>" unless all of this holds: the
 // zip's central directory lies inside the bytes and every entry's local header and data do too
-// (stored entries uncompressed as declared, no entry twice, all below one top folder);
+// (stored entries uncompressed as declared, compressed ones claiming no more than deflate can
+// produce from their bytes and at most max_inflated_bytes, no entry twice, all below one top folder);
 // <top>/data.pkl exists; data.pkl and constants.pkl (when present) are stored, at most
 // max_pickle_bytes, and run through the bounded pickle VM (unpickler.h: every opcode known,
 // lengths inside the pickle, memo indices stored before use, stack and nesting bounded, tensor

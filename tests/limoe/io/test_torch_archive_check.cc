@@ -93,6 +93,25 @@ TEST_CASE("check_torch_archive accepts what torch::save and write_pth produce", 
   CHECK(archive_check_error(hand) == "no error");
 }
 
+TEST_CASE("a compressed entry claiming more than deflate can produce is refused before it is inflated",
+          "[io][pth][archive_check]") {
+  // fuzz_checkpoint found it: code/__torch__.py (deflated) claiming 3.6 GB made LibTorch
+  // allocate 3.6 GB twice before inflating 241 bytes.
+  torch::serialize::OutputArchive archive;
+  archive.write("step", c10::IValue(int64_t{1}));
+  std::ostringstream os;
+  archive.save_to(os);
+  std::string zip = os.str();
+  const size_t h = central_header(zip, "archive/code/__torch__.py");
+  REQUIRE(zip[h + 10] == 8);  // LibTorch deflates the code
+  CHECK(archive_check_error(zip) == "no error");
+  put_u32(zip, h + 24, 3640656288u);
+  CHECK_THAT(archive_check_error(zip),
+             Catch::StartsWith("bad.ckpt: malformed torch archive: zip entry archive/code/__torch__.py claims "
+                               "3640656288 bytes inflated from ") &&
+                 Catch::Contains("deflate expands at most 1032 times"));
+}
+
 TEST_CASE("malformed torch archives give one error naming the file and the problem", "[io][pth][archive_check]") {
   const std::string good = archive_of({{"data.pkl", tensor_pickle("0", 3)}, {"data/0", std::string(12, '\0')}});
   using Catch::Contains;
