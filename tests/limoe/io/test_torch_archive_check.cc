@@ -95,16 +95,16 @@ TEST_CASE("check_torch_archive accepts what torch::save and write_pth produce", 
 
 TEST_CASE("a compressed entry claiming more than deflate can produce is refused before it is inflated",
           "[io][pth][archive_check]") {
-  // fuzz_checkpoint found it: code/__torch__.py (deflated) claiming 3.6 GB made LibTorch
-  // allocate 3.6 GB twice before inflating 241 bytes.
+  // fuzz_checkpoint found it: code/__torch__.py (deflated, 241 bytes) claiming 3.6 GB made
+  // LibTorch allocate 3.6 GB twice before inflating.
   torch::serialize::OutputArchive archive;
   archive.write("step", c10::IValue(int64_t{1}));
   std::ostringstream os;
   archive.save_to(os);
   std::string zip = os.str();
   const size_t h = central_header(zip, "archive/code/__torch__.py");
-  REQUIRE(zip[h + 10] == 8);  // LibTorch deflates the code
   CHECK(archive_check_error(zip) == "no error");
+  zip[h + 10] = 8;  // deflated, as torch.jit.save writes the code (LibTorch's C++ writer stores it)
   put_u32(zip, h + 24, 3640656288u);
   CHECK_THAT(archive_check_error(zip),
              Catch::StartsWith("bad.ckpt: malformed torch archive: zip entry archive/code/__torch__.py claims "
