@@ -46,6 +46,7 @@ list(APPEND LIMOE_CORE_SOURCES
   data/rigid_transform.cc
   data/ring_recovery.cc
   data/sweeps.cc
+  data/multi_sweep_scan.cc
 )
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/label_maps DESTINATION share/limoe/configs
   FILES_MATCHING PATTERN "*.json")
@@ -95,6 +96,8 @@ list(APPEND LIMOE_CORE_SOURCES
   viz/palette.cc
   viz/bev.cc
   viz/line_plot.cc
+  viz/colormap.cc
+  viz/range_image.cc
 )
 
 # --- pth interop: torch.save checkpoints read and written without Python (io/pth/README.md) ---

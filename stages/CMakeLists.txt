@@ -58,6 +58,8 @@ list(APPEND LIMOE_STAGES_SOURCES
   sms/sms_task.cc
   common/expert_loading.cc
   analysis/analyze.cc
+  analysis/feature_sources.cc
+  analysis/similarity_maps.cc
 )
 
 # --- eval ---

@@ -26,7 +26,7 @@ struct EvalArgs {
   std::string checkpoint, data, split = "all", out, layout = "auto", label_map, label_dir = "labels", version;
   std::vector<std::string> sequences;
   std::string robustness, baseline;
-  int64_t max_scans = 0, tta = 1;
+  int64_t max_scans = 0, tta = 1, sweeps = -1;
   bool confusion = false, quiet = false, force = false;
   std::string precision = "fp32";
 };
@@ -50,6 +50,7 @@ stages::EvalData eval_data(const EvalArgs& a) {
   d.split = a.split;
   d.max_scans = a.max_scans;
   d.tta = a.tta;
+  d.sweeps = a.sweeps;
   return d;
 }
 
@@ -208,6 +209,8 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
                                            "manifest's benchmark)");
   e->add_flag("--quiet,-q", a->quiet, "No progress bar");
   add_tta_option(e, a->tta);
+  e->add_option("--sweeps", a->sweeps, "Earlier sweeps merged into each scan (-1: the checkpoint's data.train.sweeps; "
+                                       "the metric counts key-frame points only)")->capture_default_str()->check(CLI::Range(-1, 30));
   e->add_option("--precision", a->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   e->callback([a, &global] { global.action = [a] { run_eval(*a); }; });
 
@@ -231,6 +234,9 @@ void register_eval_commands(CLI::App& app, GlobalOptions& global) {
   i->add_option("--sequences", b->options.sequences, "Dataset roots: sequences (default all)");
   i->add_option("--max-scans", b->options.max_scans, "Only the first N scans (0: all)")->capture_default_str()->check(CLI::NonNegativeNumber);
   add_tta_option(i, b->options.tta);
+  i->add_option("--sweeps", b->options.sweeps, "Dataset roots: earlier sweeps merged into each scan (-1: the checkpoint's "
+                                               "data.train.sweeps); only key-frame points are predicted")
+      ->capture_default_str()->check(CLI::Range(-1, 30));
   add_submission_options(i, b->options.submission, b->options.version);
   i->add_option("--precision", b->precision, stages::kPrecisionHelp)->capture_default_str()->check(CLI::IsMember({"fp32", "bf16"}));
   i->callback([b, &global] { global.action = [b] { run_infer(*b); }; });

@@ -17,8 +17,9 @@ namespace {
 
 void validate_scan(const Scan& scan, int64_t num_classes) {
   if (!scan.points.defined()) fail(scan, "scan has no points tensor");
-  if (scan.points.dim() != 2 || scan.points.size(1) != 4)
-    fail(scan, "points must be [N, 4], got " + std::string(c10::str(scan.points.sizes())));
+  // 5 columns: the multi-sweep input's time lag (multi_sweep_scan.h).
+  if (scan.points.dim() != 2 || (scan.points.size(1) != 4 && scan.points.size(1) != 5))
+    fail(scan, "points must be [N, 4] (or [N, 5] with a time-lag column), got " + std::string(c10::str(scan.points.sizes())));
   if (scan.points.scalar_type() != at::kFloat) fail(scan, "points must be float32");
   const int64_t n = scan.points.size(0);
   if (n > 0 && !at::isfinite(scan.points).all().item<bool>()) {

@@ -52,6 +52,7 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     model.finish();
   }
   c.train_data = DataParts::read(root, ValData::kRefuse).train;
+  refuse_sweeps(c.train_data, "cml");
   if (root.has("cml")) {
     auto p = root.object("cml");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);

@@ -6,6 +6,7 @@
 #include <unordered_map>
 
 #include "limoe/data/fraction_splits.h"
+#include "limoe/data/multi_sweep_scan.h"
 #include "limoe/data/nuscenes_splits.h"
 #include "limoe/data/splits.h"
 
@@ -39,8 +40,31 @@ DataSourceConfig DataSourceConfig::read(config::ConfigObject obj) {
   c.max_scans = obj.get<int64_t>("max_scans", c.max_scans);
   if (!(c.percent > 0 && c.percent <= 100)) obj.fail("percent", "must be in (0, 100]");
   if (c.max_scans < 0) obj.fail("max_scans", "must be >= 0");
+  c.sweeps = obj.get<int64_t>("sweeps", c.sweeps);
+  if (c.sweeps < 0 || c.sweeps > 30) obj.fail("sweeps", "must be in [0, 30] (0: the key frame alone; nuScenes: 10)");
   obj.finish();
   return c;
+}
+
+void check_sweep_channels(const nlohmann::json& backbone, const std::string& backbone_path, const DataSourceConfig& data) {
+  const int64_t want = data::multi_sweep_columns(data.sweeps);
+  const int64_t have = backbone.is_object() && backbone.contains("in_channels") && backbone["in_channels"].is_number_integer()
+                           ? backbone["in_channels"].get<int64_t>()
+                           : 4;
+  if (have == want) return;
+  const std::string where = data.source.empty() ? std::string() : data.source + ": ";
+  throw std::runtime_error(where + backbone_path + ".in_channels is " + std::to_string(have) + " but " + data.key_path +
+                           ".sweeps = " + std::to_string(data.sweeps) + " gives " + std::to_string(want) +
+                           " point columns (x, y, z, intensity" + (data.sweeps > 0 ? ", time lag" : "") + "); set " +
+                           backbone_path + ".in_channels to " + std::to_string(want));
+}
+
+void refuse_sweeps(const DataSourceConfig& data, const std::string& stage) {
+  if (data.sweeps == 0) return;
+  const std::string where = data.source.empty() ? std::string() : data.source + ": ";
+  throw std::runtime_error(where + data.key_path + ".sweeps: " + stage + " takes single-sweep input (multi-sweep input "
+                           "is for probe, finetune, sms, eval and infer; stage 1's dense clouds are "
+                           "pretrain.superflow.sweeps)");
 }
 
 DataParts DataParts::read(config::ConfigObject& root, ValData val) {
@@ -103,7 +127,9 @@ DataSource::DataSource(const DataSourceConfig& cfg) : cfg_(cfg), dataset_(data::
 data::Scan DataSource::get(int64_t i) const {
   if (i < 0 || i >= size())
     throw std::out_of_range(cfg_.spec.root + ": scan " + std::to_string(i) + " outside [0, " + std::to_string(size()) + ")");
-  return dataset_->get(rows_[static_cast<size_t>(i)]);
+  const size_t row = rows_[static_cast<size_t>(i)];
+  if (cfg_.sweeps > 0) return data::with_earlier_sweeps(*dataset_, row, cfg_.sweeps, label_map().num_classes()).scan;
+  return dataset_->get(row);
 }
 
 std::string DataSource::id(int64_t i) const { return dataset_->id(rows_.at(static_cast<size_t>(i))); }

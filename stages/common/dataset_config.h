@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "limoe/config/config.h"
 #include "limoe/data/dataset.h"
 
@@ -21,18 +23,29 @@ namespace limoe::stages {
 //  it (limoe/data/fraction_splits.h: every k-th scene on nuScenes); or "split_file": ids to keep
 //  (limoe/data/splits.h) with "percent": every k-th listed scan (uniform_split); without either,
 //  "percent" takes every k-th scan of the dataset (100 = all). Then "max_scans": the first n of
-//  what is left (0 = all). "split" and "split_file" exclude each other.
+//  what is left (0 = all). "split" and "split_file" exclude each other. "sweeps": N earlier
+//  sweeps merged into every scan (0 = none).
 struct DataSourceConfig {
   data::DatasetSpec spec;
   std::string split;
   std::string split_file;
   double percent = 100.0;
   int64_t max_scans = 0;
+  // Earlier sweeps merged into each scan (limoe/data/multi_sweep_scan.h: ego-motion compensated,
+  // a time-lag fifth column, sweep points labelled ignore); 0 = the key frame alone.
+  int64_t sweeps = 0;
   std::string key_path = "data";  // e.g. "data.train", for messages
   std::string source;             // the config file, for messages
 
   static DataSourceConfig read(config::ConfigObject obj);
 };
+
+// The backbone's in_channels (its JSON "in_channels", default 4) must be the input's column count
+// with `data.sweeps` (4, or 5 with the time lag): throws naming `backbone_path` and the data key.
+void check_sweep_channels(const nlohmann::json& backbone, const std::string& backbone_path, const DataSourceConfig& data);
+
+// A stage that takes no multi-sweep input (stage 1, CML): throws naming <key_path>.sweeps when set.
+void refuse_sweeps(const DataSourceConfig& data, const std::string& stage);
 
 // What a stage does with "data.val": reads it (absent or null = none); accepts it unread (stage 1
 // validates nothing, but a dataset base shared with the later stages may name one); or refuses it

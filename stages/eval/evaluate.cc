@@ -17,6 +17,7 @@
 
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/data/kitti_flat_reader.h"
+#include "limoe/data/multi_sweep_scan.h"
 #include "limoe/data/nuscenes_splits.h"
 #include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
@@ -149,8 +150,11 @@ EvalResult evaluate_segmentor(const LoadedSegmentor& model, const EvalData& d,
   if (model.all_logits)
     for (const auto& n : model.net_names) r.nets.emplace_back(n, metrics::ConfusionMatrix(C));
   const int64_t total = static_cast<int64_t>(sel.rows.size());
+  const int64_t sweeps = d.sweeps >= 0 ? d.sweeps : trained_sweeps(model);
   for (size_t k = 0; k < sel.rows.size(); ++k) {
-    data::Scan scan = sel.dataset->get(sel.rows[k]);
+    // Sweep points are labelled ignore: the confusion counts the key frame's points only.
+    data::Scan scan = sweeps > 0 ? data::with_earlier_sweeps(*sel.dataset, sel.rows[k], sweeps, C).scan
+                                 : sel.dataset->get(sel.rows[k]);
     if (!scan.has_labels())
       throw std::runtime_error(scan.source + ": no labels for this scan; eval needs ground truth (use infer)");
     scan.cameras.clear();

@@ -28,6 +28,9 @@ struct EvalData {
   std::string split = "all";
   int64_t max_scans = 0;   // the first n after the split (0 = all)
   int64_t tta = 1;         // test-time augmentation views (stages/eval/tta.h; 1 = none)
+  // Earlier sweeps merged into each scan (limoe/data/multi_sweep_scan.h; the metric counts the key
+  // frame's points only); -1 = what the checkpoint trained with (trained_sweeps).
+  int64_t sweeps = -1;
 };
 
 struct EvalProgress {

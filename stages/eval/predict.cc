@@ -11,6 +11,7 @@
 
 #include "limoe/data/image_io.h"
 #include "limoe/data/kitti_reader.h"
+#include "limoe/data/multi_sweep_scan.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/point_file.h"
 #include "limoe/io/atomic_file.h"
@@ -43,6 +44,7 @@ struct Item {
   std::string out_stem;
   std::function<data::Scan()> read;
   std::string lidar_path;  // nuScenes submission: the keyframe file whose points the .bin must count
+  size_t row = 0;          // dataset roots: the dataset row (multi-sweep input)
 };
 
 // The nuScenes table folder of a root: `version`, else the only v1.0-* / v1.01-* folder.
@@ -146,7 +148,7 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
         const size_t slash = id.find('/');
         stem = (fs::path("sequences") / id.substr(0, slash) / "predictions" / id.substr(slash + 1)).string();
       }
-      items.push_back({id, stem, [dataset, i] { return dataset->get(i); }, lidar_path});
+      items.push_back({id, stem, [dataset, i] { return dataset->get(i); }, lidar_path, i});
     }
   } else {
     std::vector<fs::path> files;
@@ -173,10 +175,15 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
                            }
                          return s;
                        },
-                       std::string()});
+                       std::string(), 0});
     }
   }
   if (o.max_scans > 0 && static_cast<int64_t>(items.size()) > o.max_scans) items.resize(static_cast<size_t>(o.max_scans));
+  const int64_t sweeps = o.sweeps >= 0 ? o.sweeps : trained_sweeps(model);
+  if (sweeps > 0 && !dataset)
+    throw std::runtime_error(o.input + ": the checkpoint " + model.path + " takes " + std::to_string(sweeps) +
+                             " earlier sweeps per scan (data.train.sweeps), which only a dataset root's tables or poses "
+                             "give; pass a dataset root, or --sweeps 0 to predict single sweeps");
 
   InferSummary sum;
   const fs::path out(o.output);
@@ -188,16 +195,30 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
   }
   for (size_t k = 0; k < items.size(); ++k) {
     Item& it = items[k];
-    data::Scan scan = it.read();
+    // Multi-sweep input: the key frame's rows come first; only they are predicted and written.
+    int64_t key_points = -1;
+    data::Scan scan;
+    if (sweeps > 0) {
+      data::SweepScan ss = data::with_earlier_sweeps(*dataset, it.row, sweeps, C);
+      key_points = ss.key_points;
+      scan = std::move(ss.scan);
+    } else {
+      scan = it.read();
+    }
     scan.cameras.clear();
     data::validate_scan(scan, C);
     if (it.out_stem.empty()) it.out_stem = scan_stem(fs::path(scan.source));
     // An empty scan has an empty prediction (an empty .label file, one row per point); the
     // nets need at least one point, so it does not go through the model.
     const auto tf = Clock::now();
-    const at::Tensor logits = scan.num_points() == 0
-                                  ? at::zeros({0, C}, at::kFloat)
-                                  : tta_logits(model, scan, o.tta);
+    at::Tensor logits = scan.num_points() == 0
+                            ? at::zeros({0, C}, at::kFloat)
+                            : tta_logits(model, scan, o.tta);
+    if (key_points >= 0 && logits.dim() == 2 && logits.size(0) == scan.num_points()) {
+      logits = logits.narrow(0, 0, key_points);
+      scan.points = scan.points.narrow(0, 0, key_points).narrow(1, 0, 4).contiguous();
+      if (scan.labels.defined()) scan.labels = scan.labels.narrow(0, 0, key_points);
+    }
     sum.forward_seconds += std::chrono::duration<double>(Clock::now() - tf).count();
     if (logits.dim() != 2 || logits.size(0) != scan.num_points())
       throw std::runtime_error(scan.source + ": the model gave " + std::to_string(logits.size(0)) + " rows for " +

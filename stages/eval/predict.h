@@ -31,6 +31,9 @@ struct InferOptions {
   std::string version;                 // dataset roots (nuScenes layout): table folder; "" = the only one
   int64_t tta = 1;                     // test-time augmentation views (tta.h; 1 = none)
   SubmissionOptions submission;        // benchmark layout (submission.h); format "" = the files below
+  // Earlier sweeps merged into each scan of a dataset root (predictions: the key frame's points
+  // only); -1 = what the checkpoint trained with. Scan files and folders have no sweeps: > 0 throws.
+  int64_t sweeps = -1;
 };
 
 struct InferredScan {

@@ -123,6 +123,13 @@ std::shared_ptr<const data::LabelMap> find_label_map(const data::DatasetSpec& sp
   return nullptr;
 }
 
+int64_t trained_sweeps(const LoadedSegmentor& model) {
+  const nlohmann::json& c = model.config;
+  if (!c.contains("data") || !c["data"].is_object() || !c["data"].contains("train")) return 0;
+  const nlohmann::json& t = c["data"]["train"];
+  return t.is_object() && t.contains("sweeps") && t["sweeps"].is_number_integer() ? t["sweeps"].get<int64_t>() : 0;
+}
+
 LoadedSegmentor load_segmentor(const std::string& checkpoint_path) {
   std::string path = checkpoint_path;
   if (fs::is_directory(path)) {

@@ -41,6 +41,10 @@ struct LoadedSegmentor {
   std::function<std::vector<at::Tensor>(const backbones::BackboneInput&)> all_logits;
 };
 
+// The data.train.sweeps the checkpoint's config names (0 when none): the multi-sweep input the
+// model expects at eval and infer.
+int64_t trained_sweeps(const LoadedSegmentor& model);
+
 // `checkpoint_path`: a checkpoint file or a work folder (its checkpoints/last.ckpt).
 // Throws std::runtime_error naming the file and the problem (missing, corrupt or truncated, not a
 // segmentor's stage, config that does not build, weights that do not match the config).

@@ -35,6 +35,7 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
   // Stage 1 validates nothing (docs/upstream.md 1.3: no validation); a shared dataset base may still
   // name a val set for the later stages.
   c.train_data = DataParts::read(root, ValData::kIgnore).train;
+  refuse_sweeps(c.train_data, "stage 1 (pretrain)");
   if (root.has("pretrain")) {
     auto p = root.object("pretrain");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);

@@ -39,6 +39,8 @@ SegmentationConfig SegmentationConfig::read(config::ConfigObject& root, Segmenta
     c.train_data = std::move(d.train);
     c.val_data = std::move(d.val);
   }
+  check_sweep_channels(c.backbone, "model.backbone", c.train_data);
+  if (c.val_data) check_sweep_channels(c.backbone, "model.backbone", *c.val_data);
   const std::string section = to_string(mode);
   if (root.has(section)) {
     auto s = root.object(section);

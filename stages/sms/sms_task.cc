@@ -103,6 +103,10 @@ SmsConfig SmsConfig::read(config::ConfigObject& root) {
     c.train_data = std::move(d.train);
     c.val_data = std::move(d.val);
   }
+  for (const PartConfig& net : c.nets) {
+    check_sweep_channels(net.backbone, "model.nets." + net.name + ".backbone", c.train_data);
+    if (c.val_data) check_sweep_channels(net.backbone, "model.nets." + net.name + ".backbone", *c.val_data);
+  }
   if (root.has("sms")) {
     auto s = root.object("sms");
     if (s.has("loss")) read_weights(s.object("loss"), c.weights, c.forms);

@@ -50,6 +50,7 @@ list(APPEND LIMOE_TEST_SOURCES
   corrupt/test_corrupt_nuscenes.cc
   io/test_prediction_files.cc
   viz/test_viz.cc
+  viz/test_colormap.cc
 )
 # --- pth interop ---
 list(APPEND LIMOE_TEST_SOURCES

@@ -37,6 +37,8 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   test_cml.cc
   test_sms.cc
   test_analysis.cc
+  test_similarity.cc
+  test_multi_sweep.cc
 )
 
 # --- eval ---

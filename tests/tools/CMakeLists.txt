@@ -162,7 +162,22 @@ limoe_tool_test(sms_cli ok "\"miou\"" --threads 2 sms -c ${DEMO}/runs/sms/config
   --set train.max_steps=1)
 limoe_tool_test(analyze_cml ok "[analyze] wrote" --threads 2 analyze --run ${DEMO}/runs/cml_minkunet34 --max-scans 2
   --out ${SCRATCH}/analyze)
-foreach(t demo_quick_files demo_other_args cml_cli sms_cli analyze_cml)
+# analyze --similarity on the demo's stage-1, CML and SMS runs (values: stages_tests "[similarity]")
+limoe_tool_test(analyze_similarity ok "camera centre" --threads 2 analyze --similarity
+  --checkpoint ${DEMO}/runs/pretrain_minkunet34 --checkpoint ${DEMO}/runs/cml_minkunet34 --checkpoint ${DEMO}/runs/sms
+  --image-encoder ${DEMO}/runs/pretrain_minkunet34 --input ${DEMO}/data/val --out ${SCRATCH}/similarity)
+add_test(NAME tool.analyze_similarity_files COMMAND ls ${SCRATCH}/similarity/similarity.json ${SCRATCH}/similarity/similarity.md
+  ${SCRATCH}/similarity/1-pretrain-minkunet34_bev.png ${SCRATCH}/similarity/1-pretrain-minkunet34_range.png
+  ${SCRATCH}/similarity/1-pretrain-minkunet34_image_image_2.png ${SCRATCH}/similarity/2-cml-voxel-minkunet34_image_image_2.png
+  ${SCRATCH}/similarity/3-sms-range-frnet_bev.png ${SCRATCH}/similarity/3-sms-point-spvcnn34_range.png)
+set_tests_properties(tool.analyze_similarity_files PROPERTIES DEPENDS tool.analyze_similarity)
+limoe_tool_test(analyze_similarity_pretrain_2d fail "a pretrain-2d checkpoint is an image encoder" analyze --similarity
+  --checkpoint ${DEMO}/runs/pretrain2d --input ${DEMO}/data/val --out ${SCRATCH}/similarity_bad)
+limoe_tool_test(analyze_similarity_scan_file_images fail "has no camera images" analyze --similarity
+  --checkpoint ${DEMO}/runs/pretrain_minkunet34 --image-encoder ${DEMO}/runs/pretrain_minkunet34
+  --input ${DEMO}/data/val/sequences/00/velodyne/000000.bin --out ${SCRATCH}/similarity_bad)
+foreach(t demo_quick_files demo_other_args cml_cli sms_cli analyze_cml analyze_similarity analyze_similarity_files
+        analyze_similarity_pretrain_2d analyze_similarity_scan_file_images)
   set_tests_properties(tool.${t} PROPERTIES FIXTURES_REQUIRED demo_quick)
 endforeach()
 limoe_tool_test(cml_bad_key fail "cml.no_such_key" cml -c ${PROJECT_SOURCE_DIR}/configs/cml_minkunet34-tiny_moe-tiny_synthetic.json
@@ -296,6 +311,19 @@ limoe_tool_test(out_analyze_over_input fail "--out ${EVD}/probe/checkpoints/last
   analyze --config ${PROBE_CFG} --checkpoint ${EVD}/probe/checkpoints/last.ckpt --out ${EVD}/probe/checkpoints/last.ckpt)
 limoe_tool_test(out_analyze_foreign fail "--out ${EVD}/probe: the folder is not empty"
   analyze --config ${PROBE_CFG} --checkpoint ${EVD}/probe/checkpoints/last.ckpt --out ${EVD}/probe)
+limoe_tool_test(analyze_similarity_query_range fail "--query 99999999: the scan" analyze --similarity
+  --checkpoint ${EVD}/probe --input ${EVD}/data --query 99999999 --out ${REL}/similarity_bad)
+limoe_tool_test(analyze_similarity_not_checkpoint fail "README.md: not a LiMoE checkpoint" analyze --similarity
+  --checkpoint ${PROJECT_SOURCE_DIR}/README.md --input ${EVD}/data --out ${REL}/similarity_bad)
+limoe_tool_test(analyze_similarity_encoder_not_stage1 fail "--image-encoder needs a stage-1 (pretrain) checkpoint"
+  analyze --similarity --checkpoint ${EVD}/probe --image-encoder ${EVD}/probe --input ${EVD}/data --out ${REL}/similarity_bad)
+limoe_tool_test(analyze_similarity_two_queries fail "--query and --query-xyz: give one of them" analyze --similarity
+  --checkpoint ${EVD}/probe --input ${EVD}/data --query 1 --query-xyz 1 2 3 --out ${REL}/similarity_bad)
+limoe_tool_test(analyze_similarity_over_input fail "is the input folder (or inside it) given by --input" analyze --similarity
+  --checkpoint ${EVD}/probe --input ${EVD}/data --out ${EVD}/data/similarity)
+set_tests_properties(tool.analyze_similarity_query_range tool.analyze_similarity_not_checkpoint
+  tool.analyze_similarity_encoder_not_stage1 tool.analyze_similarity_two_queries tool.analyze_similarity_over_input
+  PROPERTIES DEPENDS tool.eval_train)
 limoe_tool_test(out_demo_foreign fail "--out ${EVD}/probe: the folder is not empty"
   demo --quick --out ${EVD}/probe)
 set_tests_properties(tool.input_num_classes tool.input_in_channels tool.input_voxel_size_tiny

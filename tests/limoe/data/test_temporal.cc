@@ -8,7 +8,9 @@
 
 #include <filesystem>
 
+#include "limoe/data/dataset.h"
 #include "limoe/data/kitti_reader.h"
+#include "limoe/data/multi_sweep_scan.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/sweeps.h"
 #include "limoe/data/synthetic/world.h"
@@ -242,4 +244,63 @@ TEST_CASE("nuScenes sweeps: a dangling sample_data prev link names its record", 
   CHECK(ds.sweeps(1, 0).sweeps_used == 0);
   CHECK_THROWS_WITH(ds.sweeps(1, 1), Catch::Contains("sample_data.json: record " + token) &&
                                          Catch::Contains("no-such-token"));
+}
+
+TEST_CASE("with_earlier_sweeps: the multi-sweep input of the downstream stages", "[data][temporal][sweeps]") {
+  const fs::path root = limoe::test::scratch_dir("temporal_sweep_input");
+  SyntheticOptions o = small_world("nuscenes-like", 41);
+  o.scans_per_scene = 2;
+  o.sweeps_per_scan = 2;
+  limoe::data::write_nuscenes_layout(o, root.string(), 2);
+  limoe::data::DatasetSpec spec;
+  spec.root = root.string();
+  spec.label_map = "synthetic";
+  spec.cameras = {"none"};
+  spec.load_images = false;
+  const auto ds = limoe::data::open_dataset(spec);
+  const limoe::data::SyntheticWorld world([&] { auto x = o; x.convention = "nuscenes"; return x; }());
+  // Key frame 1: its sweeps 1 and 2 (0.05 s, 0.10 s before), then key frame 0 (0.5 s before).
+  const limoe::data::SweepScan s = limoe::data::with_earlier_sweeps(*ds, 1, 3, 99);
+  const limoe::data::Scan plain = ds->get(1);
+  const limoe::data::SyntheticFrame key = world.generate_frame(1);
+  const std::vector<limoe::data::SyntheticFrame> parts{world.generate_sweep(1, 1), world.generate_sweep(1, 2),
+                                                       world.generate_frame(0)};
+  const std::vector<float> lags{0.05f, 0.10f, 0.5f};
+  CHECK(s.sweeps_used == 3);
+  CHECK(s.key_points == key.num_points());
+  CHECK(s.key_points == plain.num_points());
+  REQUIRE(s.scan.points.size(1) == limoe::data::multi_sweep_columns(3));
+  REQUIRE(s.scan.points.size(1) == 5);
+  int64_t total = key.num_points();
+  for (const auto& f : parts) total += f.num_points();
+  REQUIRE(s.scan.points.size(0) == total);
+  // Key frame rows: the plain scan's points, time lag 0, labels as read.
+  CHECK(at::equal(s.scan.points.narrow(0, 0, s.key_points).narrow(1, 0, 4), plain.points));
+  CHECK(s.scan.points.narrow(0, 0, s.key_points).select(1, 4).abs().max().item<float>() == 0.0f);
+  REQUIRE(s.scan.labels.defined());
+  CHECK(at::equal(s.scan.labels.narrow(0, 0, s.key_points), plain.labels));
+  CHECK(s.scan.labels.narrow(0, s.key_points, total - s.key_points).eq(99).all().item<bool>());
+  CHECK_FALSE(s.scan.ring.defined());
+  // Sweep rows: moved into the key frame's LiDAR frame by the poses (Eigen, double; the ego z the
+  // writer stores is 0), intensity kept, time lag in column 4.
+  auto ego = [](const limoe::data::SyntheticFrame& f) {
+    Eigen::Matrix4d e = to_eigen(f.ego_to_global);
+    e(2, 3) = 0;
+    return e;
+  };
+  const Eigen::Matrix4d key_from_global = (ego(key) * to_eigen(key.lidar_to_ego)).inverse();
+  int64_t row = s.key_points;
+  for (size_t k = 0; k < parts.size(); ++k) {
+    INFO("part " << k);
+    const auto& f = parts[k];
+    const at::Tensor raw = at::from_blob(const_cast<float*>(f.points.data()), {f.num_points(), 4}, at::kFloat);
+    const at::Tensor got = s.scan.points.narrow(0, row, f.num_points()).narrow(1, 0, 4).contiguous();
+    CHECK(max_offset(got, raw, key_from_global * ego(f) * to_eigen(f.lidar_to_ego)) < 1e-3);
+    CHECK(at::allclose(got.select(1, 3), raw.select(1, 3)));
+    CHECK(at::allclose(s.scan.points.narrow(0, row, f.num_points()).select(1, 4), at::full({f.num_points()}, lags[k]), 0, 1e-5));
+    row += f.num_points();
+  }
+  // Fewer earlier frames than asked: all there are (key frame 0 starts its scene).
+  CHECK(limoe::data::with_earlier_sweeps(*ds, 0, 10, 99).sweeps_used == 0);
+  CHECK_THROWS_WITH(limoe::data::with_earlier_sweeps(*ds, 1, 0, 99), Catch::Contains("sweeps must be >= 1"));
 }
