@@ -183,7 +183,7 @@ InferSummary run_inference(const LoadedSegmentor& model, const InferOptions& o,
   if (sweeps > 0 && !dataset)
     throw std::runtime_error(o.input + ": the checkpoint " + model.path + " takes " + std::to_string(sweeps) +
                              " earlier sweeps per scan (data.train.sweeps), which only a dataset root's tables or poses "
-                             "give; pass a dataset root, or --sweeps 0 to predict single sweeps");
+                             "give; pass a dataset root");
 
   InferSummary sum;
   const fs::path out(o.output);

@@ -32,7 +32,8 @@ struct InferOptions {
   int64_t tta = 1;                     // test-time augmentation views (tta.h; 1 = none)
   SubmissionOptions submission;        // benchmark layout (submission.h); format "" = the files below
   // Earlier sweeps merged into each scan of a dataset root (predictions: the key frame's points
-  // only); -1 = what the checkpoint trained with. Scan files and folders have no sweeps: > 0 throws.
+  // only); -1 = what the checkpoint trained with. Scan files and folders have no sweeps: > 0 throws
+  // naming the input.
   int64_t sweeps = -1;
 };
 

@@ -93,7 +93,7 @@ TEST_CASE("DataSource with sweeps: [M, 5] scans, a fine-tune step, key-frame-onl
     // capped at 2.
     const limoe::data::MultiSweep m = plain->sweeps(src.row(i), 2);
     CHECK(s.num_points() == m.points.size(0));
-    CHECK(s.num_points() > k.num_points() == (i == 1));
+    CHECK((s.num_points() > k.num_points()) == (i == 1));
     CHECK(s.labels.ne(ignore).sum().item<int64_t>() == k.labels.ne(ignore).sum().item<int64_t>());
     key_labelled += k.labels.ne(ignore).sum().item<int64_t>();
   }

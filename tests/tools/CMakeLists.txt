@@ -324,6 +324,23 @@ limoe_tool_test(analyze_similarity_over_input fail "is the input folder (or insi
 set_tests_properties(tool.analyze_similarity_query_range tool.analyze_similarity_not_checkpoint
   tool.analyze_similarity_encoder_not_stage1 tool.analyze_similarity_two_queries tool.analyze_similarity_over_input
   PROPERTIES DEPENDS tool.eval_train)
+# multi-sweep input (data.<part>.sweeps, docs/real_datasets.md): a probe on a synthetic nuScenes world
+# with sweeps, its eval and infer (key-frame points only), and the refusals
+set(SWD ${SCRATCH}/sweeps)
+limoe_tool_test(sweeps_generate ok "nuscenes layout" generate --out ${SWD}/data --scans 3 --layout nuscenes --sweeps 2
+  --cameras 1 --seed 3)
+set(SWEEP_PROBE probe -c ${PROJECT_SOURCE_DIR}/configs/probe_minkunet34-tiny_linear-tiny_synthetic.json --quiet
+  --set init_from=null --set data.train.root=${SWD}/data --set data.val.root=${SWD}/data --set data.train.sweeps=2
+  --set data.val.sweeps=2 --set train.max_steps=2 --set train.num_workers=0 --set probe.cache_features=false)
+limoe_tool_test(sweeps_probe ok "eval (end, step 2)" --threads 2 ${SWEEP_PROBE} -w ${SWD}/run --set model.backbone.in_channels=5)
+limoe_tool_test(sweeps_in_channels fail "model.backbone.in_channels is 4 but data.train.sweeps = 2 gives 5 point columns"
+  ${SWEEP_PROBE} -w ${SWD}/run_bad)
+limoe_tool_test(sweeps_eval ok "3 scans" eval -c ${SWD}/run -q)
+limoe_tool_test(sweeps_infer ok "predicted 3 scans" infer -c ${SWD}/run -i ${SWD}/data -o ${SWD}/infer)
+limoe_tool_test(sweeps_infer_scan_file fail "takes 2 earlier sweeps per scan" infer -c ${SWD}/run
+  -i ${SWD}/data/samples/LIDAR_TOP -o ${SWD}/infer_files)
+set_tests_properties(tool.sweeps_probe tool.sweeps_in_channels PROPERTIES DEPENDS tool.sweeps_generate)
+set_tests_properties(tool.sweeps_eval tool.sweeps_infer tool.sweeps_infer_scan_file PROPERTIES DEPENDS tool.sweeps_probe)
 limoe_tool_test(out_demo_foreign fail "--out ${EVD}/probe: the folder is not empty"
   demo --quick --out ${EVD}/probe)
 set_tests_properties(tool.input_num_classes tool.input_in_channels tool.input_voxel_size_tiny
