@@ -119,6 +119,7 @@ data::Scan read_similarity_scan(const SimilarityOptions& o) {
     data::DatasetSpec spec;
     spec.root = o.input;
     spec.load_labels = false;
+    spec.label_map = o.label_map;
     const std::unique_ptr<data::Dataset> ds = data::open_dataset(spec);
     size_t i = static_cast<size_t>(o.scan);
     if (!o.scan_id.empty()) {

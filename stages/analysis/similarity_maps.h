@@ -28,6 +28,7 @@ struct SimilarityOptions {
   std::string input;
   int64_t scan = 0;           // which scan of a folder / dataset (0-based)
   std::string scan_id;        // or its dataset id / file stem (wins over `scan` when set)
+  std::string label_map;      // dataset roots: their label map ("" = dataset.json / the layout's)
   int64_t query = -1;         // point row of the scan; < 0: query_xyz, else the default rule
   std::optional<std::array<double, 3>> query_xyz;
   std::string image_encoder;  // a stage-1 checkpoint: the 2D teacher of CML students

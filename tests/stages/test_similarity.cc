@@ -69,6 +69,7 @@ std::string similarity_cml_checkpoint() {
 std::unique_ptr<limoe::data::Dataset> open_similarity_data(const std::string& root) {
   limoe::data::DatasetSpec spec;
   spec.root = root;
+  spec.label_map = "synthetic";
   return limoe::data::open_dataset(spec);
 }
 
@@ -154,6 +155,7 @@ TEST_CASE("write_similarity_maps: stage 1, CML (+ --image-encoder), probe on one
   o.checkpoints = {similarity_stage1_checkpoint(), similarity_cml_checkpoint(), limoe::test::tiny_probe_on_mixture().path};
   o.image_encoder = similarity_stage1_checkpoint();
   o.input = limoe::test::mixture_dataset().string();
+  o.label_map = "synthetic";
   o.scan = 1;
   o.bev.range = 20;
   o.bev.resolution = 0.2;
