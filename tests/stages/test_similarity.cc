@@ -204,6 +204,7 @@ TEST_CASE("write_similarity_maps: stage 1, CML (+ --image-encoder), probe on one
   }
   bad = o;
   bad.input = scan_file.string();
+  bad.scan = 0;  // the file holds one scan
   CHECK_THROWS_WITH(an::write_similarity_maps(bad), Catch::Contains("--image-encoder") && Catch::Contains("no camera images"));
   bad = o;
   bad.image_encoder = limoe::test::tiny_probe_on_mixture().path;
