@@ -134,7 +134,7 @@ nlohmann::json tiny_run_config(nlohmann::json c, const fs::path& root) {
   for (const char* part : {"train", "val"}) {
     if (!c["data"].contains(part) || c["data"][part].is_null()) continue;
     nlohmann::json d = {{"root", limoe::test::mixture_dataset().string()}, {"label_map", "synthetic"}, {"max_scans", 2}};
-    for (const char* keep : {"cameras", "load_images"})
+    for (const char* keep : {"cameras", "load_images", "sweeps"})
       if (c["data"][part].contains(keep)) d[keep] = c["data"][part][keep];
     c["data"][part] = d;
   }

@@ -290,7 +290,7 @@ set_tests_properties(tool.config_percent_no_batch PROPERTIES DEPENDS tool.eval_t
 limoe_tool_test(input_num_classes fail "model.num_classes: 5 does not match the 15 classes of data.train's label map"
   probe --config ${PROBE_CFG} -w ${REL}/classes --quiet --set init_from=null --set data.train.root=${EVD}/data
   --set data.val=null --set model.num_classes=5 --set train.num_workers=0)
-limoe_tool_test(input_in_channels fail "model.backbone.in_channels: 7, but the scans have 4 columns"
+limoe_tool_test(input_in_channels fail "probe_minkunet34-tiny_linear-tiny_synthetic.json: model.backbone.in_channels is 7 but data.train.sweeps = 0 gives 4 point columns"
   probe --config ${PROBE_CFG} -w ${REL}/channels --quiet --set init_from=null --set data.train.root=${EVD}/data
   --set data.val=null --set model.backbone.in_channels=7 --set train.num_workers=0 --set train.max_steps=1)
 limoe_tool_test(input_voxel_size_tiny fail "model.backbone.voxel.size: the points span"
