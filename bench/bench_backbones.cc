@@ -2,6 +2,7 @@
 // with peak memory and the FLOP floor (multiply-adds / dense torch::mm rate of the same run).
 // Not for: correctness (tests/backbones/) or training speed.
 #include <torch/torch.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include <algorithm>
 #include <chrono>
@@ -88,7 +89,7 @@ struct Scan {
 int main(int argc, char** argv) {
   limoe::io::prepare_process(argv);
   int threads = 2, reps = 3;
-  std::string only, precision = "fp32";
+  std::string only, precision = "fp32", profile_dir;
   fs::path fixtures = LIMOE_FIXTURES_DIR;
   const auto stop = limoe::bench::parse_bench_args(
       argc, argv,
@@ -96,8 +97,11 @@ int main(int argc, char** argv) {
        {"--reps", [&](const std::string& v) { reps = std::stoi(v); }},
        {"--net", [&](const std::string& v) { only = v; }},
        {"--fixtures", [&](const std::string& v) { fixtures = v; }},
-       {"--precision", [&](const std::string& v) { precision = v; }}},
-      "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR] [--precision fp32|bf16|both]");
+       {"--precision", [&](const std::string& v) { precision = v; }},
+       {"--profile", [&](const std::string& v) { profile_dir = v; }}},
+      "usage: bench_backbones [--threads 2] [--reps 3] [--net NAME] [--fixtures DIR] [--precision fp32|bf16|both]\n"
+      "                       [--profile DIR]  (one more forward per row under LibTorch's profiler: DIR/<row>.trace.json,\n"
+      "                                         summed per op by scripts/profile_ops.py)");
   if (stop) return *stop;
   const std::vector<bb::Precision> precisions = limoe::bench::precisions_from_flag(precision, "bench_backbones");
   limoe::io::configure_threads(threads);
@@ -152,6 +156,18 @@ int main(int argc, char** argv) {
           voxels = out.voxel_feats.defined() ? out.voxel_feats.size(0) : 0;
         }
         const double peak = limoe::bench::status_mib("VmHWM");  // process peak RSS during the timed runs
+        if (!profile_dir.empty()) {
+          // Outside the timed runs: the profiler's bookkeeping costs time of its own.
+          fs::create_directories(profile_dir);
+          std::string row = name + "_" + (scan.name.find("KITTI") != std::string::npos ? "kitti" : "nuscenes") + "_" +
+                            bb::precision_name(prec);
+          const fs::path trace = fs::path(profile_dir) / (row + ".trace.json");
+          {
+            torch::autograd::profiler::RecordProfile guard(trace.string());
+            bb::BackboneOutput out = net->forward(in);
+          }
+          std::fprintf(stderr, "profile: %s\n", trace.c_str());
+        }
         std::sort(times.begin(), times.end());
         std::sort(cpu_times.begin(), cpu_times.end());
         const double median = times[times.size() / 2];
