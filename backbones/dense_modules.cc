@@ -3,6 +3,8 @@
 
 #include <torch/torch.h>
 
+#include "ops/dense_linear.h"
+
 namespace limoe::backbones {
 
 at::Tensor activate(const at::Tensor& x, Act act) {
@@ -72,13 +74,24 @@ PointLayerImpl::PointLayerImpl(int64_t in, int64_t out, bool bias, bool norm, bo
   if (norm) bn = register_module("bn", torch::nn::BatchNorm1d(torch::nn::BatchNorm1dOptions(out).eps(eps).momentum(m)));
 }
 
-at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) {
-  at::Tensor y = linear(x.to(linear->weight.scalar_type()));  // computes in its weight's dtype
-  if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
-  if (inference_mode(*this)) {  // y is the linear layer's fresh output
-    if (bn) batch_norm_eval_(y, *bn);
+at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) { return forward_parts({x}, stats); }
+
+at::Tensor PointLayerImpl::forward_parts(const std::vector<at::Tensor>& parts, ForwardStats* stats) {
+  const at::Tensor& w = linear->weight;
+  if (inference_mode(*this)) {
+    std::vector<at::Tensor> in;
+    for (const at::Tensor& x : parts)  // an fp32 layer reads fp32; a bf16 one rounds inside the op
+      in.push_back(w.scalar_type() == at::kBFloat16 || x.scalar_type() == at::kFloat ? x : x.to(at::kFloat));
+    at::Tensor y = ops::dense_linear(in, w, linear->bias.defined() ? c10::optional<at::Tensor>(linear->bias)
+                                                                   : c10::nullopt);
+    if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
+    if (bn) batch_norm_eval_(y, *bn);  // y is the op's fresh float32 output
     return relu ? torch::relu_(y) : y;
   }
+  std::vector<at::Tensor> cast;
+  for (const at::Tensor& x : parts) cast.push_back(x.to(w.scalar_type()));  // computes in its weight's dtype
+  at::Tensor y = linear(cast.size() == 1 ? cast[0] : at::cat(cast, 1));
+  if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
   if (bn) y = bn(y);
   return relu ? torch::relu(y) : y;
 }

@@ -42,6 +42,11 @@ class PointLayerImpl : public torch::nn::Module {
  public:
   PointLayerImpl(int64_t in, int64_t out, bool bias, bool norm, bool relu, double eps, double momentum);
   at::Tensor forward(const at::Tensor& x, ForwardStats* stats = nullptr);
+  // The layer on the column concatenation of `parts` ([N, K_i] each, any strides, float32 or
+  // bfloat16). In inference (inference_mode) the concatenation is never made: ops::dense_linear
+  // reads the parts where they are, on the AVX-512 / AVX512_BF16 tile kernels, and returns
+  // float32 whatever the weight's dtype. Training concatenates and runs torch::nn::Linear.
+  at::Tensor forward_parts(const std::vector<at::Tensor>& parts, ForwardStats* stats = nullptr);
   torch::nn::Linear linear{nullptr};
   torch::nn::BatchNorm1d bn{nullptr};
   bool relu;

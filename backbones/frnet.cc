@@ -258,7 +258,7 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
   // Stem and its fusion.
   at::Tensor x = image;
   for (size_t i = 0; i < stem->size(); ++i) x = stem->ptr<ConvBn2dImpl>(i)->forward(x, st);
-  at::Tensor point = point_stem->forward(at::cat({pixel_to_point(x, full), enc_feats.back()}, 1), st);
+  at::Tensor point = point_stem->forward_parts({pixel_to_point(x, full), enc_feats.back()}, st);
   x = fusion_stem->forward(at::cat({point_to_pixel(point, full, batch), x}, 1), st);
   std::vector<at::Tensor> maps{x};
   std::vector<at::Tensor> points{point};
@@ -269,7 +269,7 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
     for (size_t k = 0; k < stage->size(); ++k) x = stage->ptr<BasicBlock2dImpl>(k)->forward(x, st);
     stride *= options.stage_strides()[s];
     PixelIndex pix = pixel_index(b, rows, cols, stride, x.size(2), x.size(3));
-    point = point_fusion->ptr<PointLayerImpl>(s)->forward(at::cat({pixel_to_point(x, pix), point}, 1), st);
+    point = point_fusion->ptr<PointLayerImpl>(s)->forward_parts({pixel_to_point(x, pix), point}, st);
     at::Tensor fused = pixel_fusion->ptr<ConvBn2dImpl>(s)->forward(
         at::cat({point_to_pixel(point, pix, batch), x}, 1), st);
     auto att = attention->ptr<torch::nn::ModuleListImpl>(s);
@@ -290,8 +290,8 @@ BackboneOutput FRNetImpl::forward(const BackboneInput& input) {
   at::Tensor fused_map = at::cat(maps, 1);
   for (size_t i = 0; i < fuse_layers->size(); ++i)
     fused_map = fuse_layers->ptr<ConvBn2dImpl>(i)->forward(fused_map, st);
-  at::Tensor point_out = at::cat(points, 1);
-  for (size_t i = 0; i < point_fuse_layers->size(); ++i)
+  at::Tensor point_out = point_fuse_layers->ptr<PointLayerImpl>(0)->forward_parts(points, st);
+  for (size_t i = 1; i < point_fuse_layers->size(); ++i)
     point_out = point_fuse_layers->ptr<PointLayerImpl>(i)->forward(point_out, st);
 
   BackboneOutput out;

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <set>
 #include <stdexcept>
 
 #include "backbones/dense_modules.h"
@@ -145,10 +146,21 @@ void cast_to_bf16(Backbone& net) {
     for (const auto& m : spv->point_transforms->modules(false))
       if (auto* lin = m->as<torch::nn::Linear>()) cast_conv_bf16(*lin);
   }
-  if (auto* fr = dynamic_cast<FRNetImpl*>(&net); fr && fr->frustum_heads) {
+  if (auto* fr = dynamic_cast<FRNetImpl*>(&net)) {
+    // The point layers after the frustum encoder (ops::dense_linear rounds their inputs and
+    // returns fp32, so the frustum max and the BatchNorm bias add stay fp32; biases stay fp32).
+    // The encoder and its compression stay fp32: they read the raw point columns, and rounding
+    // those cost 0.05-0.1 points of argmax agreement on the trained demo SMS for ~10 % of the
+    // point-layer work (docs/benchmarks.md, BF16).
+    std::set<const torch::nn::Module*> encoder;
+    for (const auto& m : fr->encoder_mlp->modules(true)) encoder.insert(m.get());
+    encoder.insert(fr->compression.get());
+    for (const auto& m : fr->modules(false))
+      if (auto* p = dynamic_cast<PointLayerImpl*>(m.get()); p && !encoder.count(p)) cast_parameter_bf16(p->linear->weight);
     // Auxiliary heads on the bf16 maps: not part of the point logits, so no accuracy at stake.
-    for (const auto& m : fr->frustum_heads->modules(false))
-      if (auto* conv = m->as<torch::nn::Conv2d>()) cast_conv_bf16(*conv);
+    if (fr->frustum_heads)
+      for (const auto& m : fr->frustum_heads->modules(false))
+        if (auto* conv = m->as<torch::nn::Conv2d>()) cast_conv_bf16(*conv);
   }
 }
 

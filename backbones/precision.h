@@ -35,10 +35,11 @@ int64_t fold_batch_norms(torch::nn::Module& net);
 
 // Casts the layers that carry the work to bfloat16 (docs/benchmarks.md "BF16" for the measured
 // choice): every sparse conv (MinkUNet-34, SPVCNN: the AVX512_BF16 kernels of
-// ops/kernel_map.h), FRNet's 2D convs and frustum heads and SPVCNN's point-MLP Linear layers
-// (oneDNN through LibTorch). Kept fp32: BatchNorm parameters (the bias add is computed in fp32
-// and rounded once), every classifier head, FRNet's point layers, the views (voxels, range
-// projection, coordinates). Each layer casts its input to its weight's dtype, so the outputs of
+// ops/kernel_map.h), FRNet's 2D convs and frustum heads (oneDNN through LibTorch), FRNet's point
+// layers (ops::dense_linear: bf16 products, fp32 result) and SPVCNN's point-MLP Linear layers
+// (oneDNN). Kept fp32: BatchNorm parameters (the bias add is computed in fp32 and rounded once),
+// the point layers' biases, every classifier head, the views (voxels, range projection,
+// coordinates). Each layer casts its input to its weight's dtype, so the outputs of
 // BackboneOutput that stages read (point_feats, logits) stay float32.
 void cast_to_bf16(Backbone& net);
 

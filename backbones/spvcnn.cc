@@ -5,7 +5,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "backbones/dense_modules.h"
 #include "limoe/config/config.h"
+#include "ops/dense_linear.h"
 #include "ops/devoxelize.h"
 #include "ops/scatter_reduce.h"
 
@@ -63,6 +65,20 @@ SparseTensor point_to_voxel(const SparseTensor& x, const PointTensor& z) {
   return x.with_feats(ops::scatter_reduce(z.feats, point_rows(x, z), x.size(), "mean"));
 }
 
+// A point MLP (Linear, BatchNorm1d, ReLU) in inference: the Linear on ops::dense_linear (AVX-512 /
+// AVX512_BF16 tile kernels, float32 result for fp32 and bf16 weights alike), then the BatchNorm
+// and ReLU in place on that fresh output.
+at::Tensor point_mlp_inference(torch::nn::SequentialImpl& mlp, const at::Tensor& x) {
+  auto* lin = mlp.ptr(0)->as<torch::nn::Linear>();
+  auto* bn = mlp.ptr(1)->as<torch::nn::BatchNorm1d>();
+  TORCH_CHECK(lin && bn && mlp.size() == 3, "SPVCNN: a point MLP must be Linear, BatchNorm1d, ReLU");
+  const bool bf16 = lin->weight.scalar_type() == at::kBFloat16;
+  at::Tensor y = ops::dense_linear({bf16 || x.scalar_type() == at::kFloat ? x : x.to(at::kFloat)}, lin->weight,
+                                   lin->bias.defined() ? c10::optional<at::Tensor>(lin->bias) : c10::nullopt);
+  batch_norm_eval_(y, *bn);
+  return torch::relu_(y);
+}
+
 }  // namespace
 
 SPVCNNImpl::SPVCNNImpl(const SPVCNNOptions& o) : options(o) {
@@ -113,8 +129,9 @@ BackboneOutput SPVCNNImpl::forward(const BackboneInput& input) {
   auto fuse = [&](const SparseTensor& v, size_t t) {
     at::Tensor f = voxel_to_point(v, z);
     count_linear(z.feats.size(0), z.feats.size(1), f.size(1));
+    if (inference_mode(*this)) return f + point_mlp_inference(*transforms_[t], z.feats);
     const at::Tensor& w = transforms_[t]->ptr<torch::nn::LinearImpl>(0)->weight;
-    return f + transforms_[t]->forward(z.feats.to(w.scalar_type()));  // fp32 sum of fp32 + bf16
+    return f + transforms_[t]->forward(z.feats.to(w.scalar_type()));
   };
   auto dropout = [&](const SparseTensor& v) {
     return v.with_feats(torch::dropout(v.feats, options.dropout(), is_training()));

@@ -13,6 +13,7 @@ add_library(limoe_ops SHARED
   devoxelize.cc
   kernel_map.cc
   sparse_conv.cc
+  dense_linear.cc
   hash/coord_hash.cc
   hash/sort_keys.cc
   cpu/checks.cc
@@ -31,10 +32,12 @@ add_library(limoe_ops SHARED
   cpu/devoxelize_kernel.cc
   cpu/kernel_map_kernel.cc
   cpu/sparse_conv_kernel.cc
+  cpu/dense_linear_kernel.cc
   autograd/scatter_reduce_autograd.cc
   autograd/segment_mean_autograd.cc
   autograd/devoxelize_autograd.cc
   autograd/sparse_conv_autograd.cc
+  autograd/dense_linear_autograd.cc
 )
 # Only these TUs are built for wider ISAs; they include no torch header and run only when the CPU
 # reports the features (cpu/tile_gemm.cc asks cpuid at the first use; LIMOE_ISA can force one).

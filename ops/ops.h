@@ -2,6 +2,7 @@
 // Not for: the kernels (ops/cpu/, ops/autograd/) or the hash table (ops/hash/).
 #pragma once
 
+#include "ops/dense_linear.h"
 #include "ops/devoxelize.h"
 #include "ops/kernel_map.h"
 #include "ops/frnet_range.h"

@@ -17,6 +17,8 @@ enum class ScratchSlot : int {
   kPackedWeight,     // sparse conv: packed weight panels
   kGradPartial,      // sparse conv backward: per-chunk weight-gradient partials
   kBlockAccum,       // sparse conv bf16 forward: fp32 accumulators of one block of outputs
+  kDenseRows,        // dense_linear bf16: one block of input rows gathered as fp32
+  kDenseRowsBf16,    // dense_linear bf16: the same rows rounded to bf16
   kCount
 };
 

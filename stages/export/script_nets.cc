@@ -336,8 +336,11 @@ std::string emit_seq_mlp(ScriptWriter& w, torch::nn::Module& mlp, const std::str
   std::string h = x;
   for (auto& [name, c] : children(mlp)) {
     const std::string p = prefix + "." + name;
-    if (auto* lin = dynamic_cast<torch::nn::LinearImpl*>(c.get())) h = emit_linear(w, *lin, h, p);
-    else if (auto* bn = dynamic_cast<torch::nn::BatchNorm1dImpl*>(c.get())) h = emit_bn(w, *bn, h, p);
+    if (auto* lin = dynamic_cast<torch::nn::LinearImpl*>(c.get())) {  // as point_mlp_inference: dense_linear
+      const std::string x_in = lin->weight.scalar_type() == at::kBFloat16 ? h : as_float(w, h);
+      h = w.assign("h", "ops.limoe.dense_linear([" + x_in + "], " + w.weight(lin->weight, p + ".weight") + ", " +
+                            w.weight(lin->bias, p + ".bias") + ")");
+    } else if (auto* bn = dynamic_cast<torch::nn::BatchNorm1dImpl*>(c.get())) h = emit_bn(w, *bn, h, p);
     else if (dynamic_cast<torch::nn::ReLUImpl*>(c.get())) h = w.assign("h", "torch.relu(" + h + ")");
     else unsupported("a point-MLP layer of type " + c->name(), p);
   }
@@ -468,11 +471,22 @@ std::string emit_basic_block2d(ScriptWriter& w, bb::BasicBlock2dImpl& b, const s
   return w.assign("img", "torch.hardswish(" + y + " + " + identity + ")");
 }
 
-std::string emit_point_layer(ScriptWriter& w, bb::PointLayerImpl& p, const std::string& x, const std::string& prefix) {
-  std::string y = emit_linear(w, *p.linear, x, prefix + ".linear");
+// PointLayerImpl::forward_parts in inference: limoe.dense_linear on the parts (float32 result).
+std::string emit_point_layer_parts(ScriptWriter& w, bb::PointLayerImpl& p, const std::vector<std::string>& parts,
+                                   const std::string& prefix) {
+  const bool bf16 = p.linear->weight.scalar_type() == at::kBFloat16;
+  std::string list;
+  for (const auto& x : parts) list += (list.empty() ? "" : ", ") + (bf16 ? x : as_float(w, x));
+  const std::string wt = w.weight(p.linear->weight, prefix + ".linear.weight");
+  const std::string bs = w.weight(p.linear->bias, prefix + ".linear.bias");
+  std::string y = w.assign("h", "ops.limoe.dense_linear([" + list + "], " + wt + ", " + bs + ")");
   if (p.bn) y = emit_bn(w, *p.bn, y, prefix + ".bn");
   if (p.relu) y = w.assign("h", "torch.relu(" + y + ")");
   return y;
+}
+
+std::string emit_point_layer(ScriptWriter& w, bb::PointLayerImpl& p, const std::string& x, const std::string& prefix) {
+  return emit_point_layer_parts(w, p, {x}, prefix);
 }
 
 template <typename T>
@@ -547,9 +561,8 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
   for (size_t i = 0; i < net.stem->size(); ++i)
     x = emit_conv_bn2d(w, *at_index<bb::ConvBn2dImpl>(*net.stem, i, prefix + ".stem"), x,
                        prefix + ".stem." + str(static_cast<int64_t>(i)));
-  std::string point = emit_point_layer(
-      w, *net.point_stem, w.assign("h", "torch.cat([" + pixel_to_point(x, full) + ", " + enc_feats.back() + "], 1)"),
-      prefix + ".point_stem");
+  std::string point = emit_point_layer_parts(w, *net.point_stem, {pixel_to_point(x, full), enc_feats.back()},
+                                             prefix + ".point_stem");
   x = emit_conv_bn2d(w, *net.fusion_stem, w.assign("img", "torch.cat([" + point_to_pixel(point, full) + ", " + x + "], 1)"),
                      prefix + ".fusion_stem");
   std::vector<std::string> maps{x}, points{point};
@@ -562,9 +575,8 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
     stride *= o.stage_strides()[s];
     PixelVars pix = pixel_index(stride, w.assign("mh", x + ".size(2)"), w.assign("mw", x + ".size(3)"));
     const std::string ss = "." + str(static_cast<int64_t>(s));
-    point = emit_point_layer(w, *at_index<bb::PointLayerImpl>(*net.point_fusion, s, prefix + ".point_fusion"),
-                             w.assign("h", "torch.cat([" + pixel_to_point(x, pix) + ", " + point + "], 1)"),
-                             prefix + ".point_fusion" + ss);
+    point = emit_point_layer_parts(w, *at_index<bb::PointLayerImpl>(*net.point_fusion, s, prefix + ".point_fusion"),
+                                   {pixel_to_point(x, pix), point}, prefix + ".point_fusion" + ss);
     const std::string fused = emit_conv_bn2d(
         w, *at_index<bb::ConvBn2dImpl>(*net.pixel_fusion, s, prefix + ".pixel_fusion"),
         w.assign("img", "torch.cat([" + point_to_pixel(point, pix) + ", " + x + "], 1)"), prefix + ".pixel_fusion" + ss);
@@ -588,10 +600,10 @@ ScriptedNet emit_frnet(ScriptWriter& w, bb::FRNetImpl& net, const std::string& p
   for (size_t i = 0; i < net.fuse_layers->size(); ++i)
     fused_map = emit_conv_bn2d(w, *at_index<bb::ConvBn2dImpl>(*net.fuse_layers, i, prefix + ".fuse_layers"), fused_map,
                                prefix + ".fuse_layers." + str(static_cast<int64_t>(i)));
-  std::string all_points;
-  for (auto& p : points) all_points += (all_points.empty() ? "" : ", ") + p;
-  std::string point_out = w.assign("h", "torch.cat([" + all_points + "], 1)");
-  for (size_t i = 0; i < net.point_fuse_layers->size(); ++i)
+  std::string point_out =
+      emit_point_layer_parts(w, *at_index<bb::PointLayerImpl>(*net.point_fuse_layers, 0, prefix + ".point_fuse_layers"),
+                             points, prefix + ".point_fuse_layers.0");
+  for (size_t i = 1; i < net.point_fuse_layers->size(); ++i)
     point_out = emit_point_layer(w, *at_index<bb::PointLayerImpl>(*net.point_fuse_layers, i, prefix + ".point_fuse_layers"),
                                  point_out, prefix + ".point_fuse_layers." + str(static_cast<int64_t>(i)));
   ScriptedNet out;

@@ -130,7 +130,8 @@ TEST_CASE("precision: bf16 argmax agrees with fp32 on the real fixture scans", "
         INFO(ref.size(0) << " points, argmax agreement " << 100.0 * agree << " %, max |logit diff| "
                          << (got - ref).abs().max().item<double>() << " of " << ref.abs().max().item<double>());
         // Floors as measured on 2026-12-17 minus a margin (minkunet34 98.85 / 99.38 %, spvcnn34
-        // 98.90 / 99.28 %, frnet 98.14 / 95.91 % on KITTI / nuScenes). These are random-init nets
+        // 98.90 / 99.28 %, frnet 98.00 / 95.57 % on KITTI / nuScenes since its point layers
+        // after the encoder run bf16 too; 98.14 / 95.91 % before). These are random-init nets
         // at a quarter of paper width, whose logits are often near-tied; issue 14's 99.5 % target
         // for trained nets is not shown by this test, and FRNet's bf16 2D path is the weak one
         // (docs/benchmarks.md, BF16).

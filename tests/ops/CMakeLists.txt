@@ -10,4 +10,5 @@ limoe_add_test_binary(ops_tests
   test_kernel_map.cc
   test_sparse_conv.cc
   test_tile_gemm.cc
+  test_dense_linear.cc
 )
