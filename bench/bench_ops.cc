@@ -5,10 +5,12 @@
 // Every sparse-conv figure is also given as a ratio to two dense floors measured at the start
 // (bench/peak_rate.h): torch::mm_out (OpenBLAS, AVX2-limited here by OPENBLAS_CORETYPE=Haswell)
 // and this CPU's real fp32 peak (our packed AVX-512 tile GEMM, 8192x256x256). LIMOE_ISA picks
-// the tile kernel of the convs (the peak always uses the widest).
+// the tile kernel of the convs (the peak always uses the widest). Last, limoe::dense_linear on
+// FRNet's point-layer shapes (fp32 and bf16) against torch::nn::functional::linear on the
+// concatenated inputs (what those layers ran before).
 // Not a test: it never fails on time (it does fail if our map differs from the baseline's).
 //
-// Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] [--skip-maps]
+// Usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] [--skip-maps] [--skip-convs]
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
@@ -28,6 +30,7 @@
 #include "bench/peak_rate.h"
 #include "bench/measure.h"
 #include "ops/cpu/tile_gemm.h"
+#include "ops/dense_linear.h"
 #include "ops/hash/coord_hash.h"
 #include "ops/kernel_map.h"
 #include "limoe/io/process_setup.h"
@@ -44,6 +47,7 @@ struct Options {
   std::string fixtures = LIMOE_FIXTURES_DIR;
   std::vector<int64_t> channels = {32, 64, 128};
   bool skip_maps = false;
+  bool skip_convs = false;
 };
 
 // The two dense floors of the run (peak_rate.h), measured once at the start.
@@ -313,6 +317,56 @@ void bench_conv(const std::string& name, const at::Tensor& coords, const Options
   }
 }
 
+// limoe::dense_linear on the point layers of the paper-size FRNet at the SemanticKITTI fixture's
+// 124,668 points: each row gives the input blocks (as FRNet hands them over: the gathered pixel
+// features are a strided [N, C] view), 1-thread CPU-time GFLOP/s of torch's linear on their
+// concatenation (cat included, as the layers ran before), of ours in fp32 and in bf16, and the
+// ratios to the floors.
+void bench_dense_linear(const Floors& fl, const Options& opt) {
+  struct Shape {
+    const char* what;
+    std::vector<int64_t> blocks;  // input widths; the first is strided when `strided`
+    int64_t out;
+    bool strided;
+  };
+  const std::vector<Shape> shapes = {
+      {"encoder 128->256", {128}, 256, false},
+      {"point_stem [128 px | 256]->128", {128, 256}, 128, true},
+      {"point_fusion [128 px | 128]->128", {128, 128}, 128, true},
+      {"point_fuse 5x128->256", {128, 128, 128, 128, 128}, 256, false},
+      {"decode 128->128", {128}, 128, true},
+  };
+  const int64_t n = 124668;
+  for (const Shape& sh : shapes) {
+    std::vector<at::Tensor> parts;
+    int64_t k = 0;
+    for (size_t i = 0; i < sh.blocks.size(); ++i) {
+      parts.push_back(i == 0 && sh.strided ? at::randn({sh.blocks[i], n}).t() : at::randn({n, sh.blocks[i]}));
+      k += sh.blocks[i];
+    }
+    const at::Tensor w = at::randn({sh.out, k}) / std::sqrt(double(k)), wb = w.to(at::kBFloat16);
+    const double flops = 2.0 * n * k * sh.out;
+    auto gf = [&](double ms) { return flops / (ms * 1e6); };
+    const int before = limoe::bench::blas_threads();
+    limoe::bench::set_blas_threads(1);
+    const double torch_ms = with_threads(1, [&] {
+      return cpu_best_ms(opt.reps, [&] { at::linear(parts.size() == 1 ? parts[0] : at::cat(parts, 1), w); });
+    });
+    if (before > 0) limoe::bench::set_blas_threads(before);
+    const double ours_ms =
+        with_threads(1, [&] { return cpu_best_ms(opt.reps, [&] { limoe::ops::dense_linear(parts, w, c10::nullopt); }); });
+    const double bf16_ms = limoe::ops::cpu::cpu_has_bf16()
+                               ? with_threads(1, [&] {
+                                   return cpu_best_ms(opt.reps, [&] { limoe::ops::dense_linear(parts, wb, c10::nullopt); });
+                                 })
+                               : 0.0;
+    std::printf("dense_linear %-34s N=%ld K=%3ld O=%3ld | 1T GFLOP/s: torch cat+linear %6.1f | ours fp32 %6.1f "
+                "(%4.2f x torch, %4.2f x mm_out, %4.2f x fp32 peak) | ours bf16 %6.1f (%4.2f x ours fp32)\n",
+                sh.what, n, k, sh.out, gf(torch_ms), gf(ours_ms), torch_ms / ours_ms, gf(ours_ms) / fl.mm.gflops_1t,
+                gf(ours_ms) / fl.peak.gflops_1t, bf16_ms > 0 ? gf(bf16_ms) : 0.0, bf16_ms > 0 ? ours_ms / bf16_ms : 0.0);
+  }
+}
+
 Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
@@ -336,9 +390,11 @@ Options parse(int argc, char** argv) {
       }
     } else if (a == "--skip-maps") {
       o.skip_maps = true;
+    } else if (a == "--skip-convs") {
+      o.skip_convs = true;
     } else if (a == "--help" || a == "-h") {
       std::printf("usage: limoe_bench_ops [--reps N] [--fixtures DIR] [--channels 32,64,128] "
-                  "[--skip-maps]\n");
+                  "[--skip-maps] [--skip-convs]\n");
       std::exit(0);
     } else {
       throw std::runtime_error("limoe_bench_ops: unknown argument " + a);
@@ -394,17 +450,21 @@ int main(int argc, char** argv) {
                 fl.peak.gflops_2t, fl.peak.gflops_1t, limoe::ops::cpu::tile_fma_isa());
     if (!opt.skip_maps)
       for (const auto& [name, coords] : sets) bench_maps(name, coords, opt);
-    for (const auto& [name, coords] : sets) bench_conv(name, coords, opt, fl);
+    if (!opt.skip_convs)
+      for (const auto& [name, coords] : sets) bench_conv(name, coords, opt, fl);
+    bench_dense_linear(fl, opt);
     at::set_num_threads(2);
     // Closing summary: the 1 -> 2 thread speed-ups (best of alternating blocks), weakest first.
     auto all = speedups();
     std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
-    double log_sum = 0;
-    for (const auto& [what, x] : all) log_sum += std::log(x);
-    std::printf("1->2 threads: geometric mean %.2fx over %zu measurements; weakest %s %.2fx; "
-                "strongest %s %.2fx\n",
-                std::exp(log_sum / all.size()), all.size(), all.front().first.c_str(),
-                all.front().second, all.back().first.c_str(), all.back().second);
+    if (!all.empty()) {
+      double log_sum = 0;
+      for (const auto& [what, x] : all) log_sum += std::log(x);
+      std::printf("1->2 threads: geometric mean %.2fx over %zu measurements; weakest %s %.2fx; "
+                  "strongest %s %.2fx\n",
+                  std::exp(log_sum / all.size()), all.size(), all.front().first.c_str(),
+                  all.front().second, all.back().first.c_str(), all.back().second);
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "limoe_bench_ops: error: %s\n", e.what());
     return 1;

@@ -51,6 +51,8 @@ const Expected kSchemas[] = {
      "limoe::sparse_conv3d_mapped(Tensor feats, Tensor weight, Tensor in_index, Tensor "
      "out_index, Tensor offset_counts, int num_out) -> Tensor",
      true, true},
+    {"limoe::dense_linear",
+     "limoe::dense_linear(Tensor[] inputs, Tensor weight, Tensor? bias) -> Tensor", true, true},
     {"limoe::sparse_conv3d",
      "limoe::sparse_conv3d(Tensor feats, Tensor coords, Tensor weight, int kernel, int stride, "
      "int dilation, bool transposed, Tensor? out_coords) -> (Tensor out_feats, Tensor "

@@ -64,9 +64,33 @@ class Registration(unittest.TestCase):
     def test_every_op_is_there(self):
         for name in ["voxelize", "sparse_conv3d", "build_kernel_map", "sparse_conv3d_mapped",
                      "scatter_reduce", "scatter_max", "range_project", "devoxelize",
-                     "segment_mean", "library_version"]:
+                     "segment_mean", "dense_linear", "library_version"]:
             self.assertTrue(hasattr(ops(), name), name)
         self.assertRegex(ops().library_version(), r"^\d+\.\d+\.\d+$")
+
+
+class DenseLinear(unittest.TestCase):
+    def test_equals_torch_linear_on_the_concatenation(self):
+        torch.manual_seed(0)
+        a = torch.randn(300, 40, dtype=torch.float64)
+        planes = torch.randn(24, 300, dtype=torch.float64)  # its transpose: a strided input
+        w = torch.randn(50, 64, dtype=torch.float64)
+        b = torch.randn(50, dtype=torch.float64)
+        ref = torch.nn.functional.linear(torch.cat([a, planes.t()], 1), w, b)
+        got = ops().dense_linear([a, planes.t()], w, b)
+        self.assertTrue(torch.allclose(got, ref, rtol=1e-12, atol=1e-12))
+        # bf16 weight: fp32 result on the bf16-rounded inputs and weight
+        wb = w.float().bfloat16()
+        got16 = ops().dense_linear([a.float(), planes.t().float()], wb, b.float())
+        self.assertEqual(got16.dtype, torch.float32)
+        ref16 = torch.nn.functional.linear(torch.cat([a, planes.t()], 1).float().bfloat16().double(),
+                                           wb.double(), b)
+        self.assertLess((got16.double() - ref16).abs().max().item(), 1e-3)
+
+    def test_refuses_gradients(self):
+        w = torch.randn(3, 4, requires_grad=True)
+        with self.assertRaisesRegex(RuntimeError, "inference only"):
+            ops().dense_linear([torch.randn(5, 4)], w, None)
 
 
 class Voxelize(unittest.TestCase):
