@@ -117,8 +117,9 @@ for pair in voxel-point range-voxel range-point; do cml_run "cml_minkunet34_$pai
 
 # ---------- 5. downstream at 1 % ----------
 DATA_DOWN=(--set data.train.root="$TRAIN" --set data.train.percent=$PERCENT --set data.val.root="$VAL")
-S1MAP='{"backbone.": "backbone.", "head_3d.": null, "head_2d.": null, "image_encoder.": null}'
-CMLMAP='{"student.backbone.": "backbone.", "student.head_3d.": null, "experts.": null, "moe.": null}'
+# init_from_piece <stage1|cml> <checkpoint>: a downstream init_from, the key maps of the shipped
+# configs/_base_/init/from-<init>-backbone.json (as the probe and fine-tuning configs compose them).
+init_from_piece() { "$BIN" config "configs/_base_/init/from-$1-backbone.json" --set path="$2"; }
 ft_run() {  # ft_run <name> <seed> <init_from JSON or null>
   run "$1" finetune configs/finetune_minkunet34-tiny_1pct-tiny_synthetic.json $(size $STEPS_DOWN $2) "${DATA_DOWN[@]}" \
     --set init_from="$3"
@@ -133,9 +134,9 @@ sms_run() {  # sms_run <name> <seed> <nets: range-voxel-point or a pair>
 }
 for seed in $SEEDS; do
   ft_run "ft_random_s$seed" $seed null
-  ft_run "ft_stage1_s$seed" $seed "{\"path\": \"$(ckpt pretrain_minkunet34)\", \"map\": $S1MAP, \"allow_missing\": [\"head.\"]}"
+  ft_run "ft_stage1_s$seed" $seed "$(init_from_piece stage1 "$(ckpt pretrain_minkunet34)")"
   for c in cml_minkunet34 cml_minkunet34_voxel-point cml_minkunet34_range-voxel cml_minkunet34_range-point; do
-    ft_run "ft_${c}_s$seed" $seed "{\"path\": \"$(ckpt $c)\", \"map\": $CMLMAP, \"allow_missing\": [\"head.\"]}"
+    ft_run "ft_${c}_s$seed" $seed "$(init_from_piece cml "$(ckpt $c)")"
   done
   sms_run "sms_all_s$seed" $seed range-voxel-point
   for pair in voxel-point range-voxel range-point; do sms_run "sms_${pair}_s$seed" $seed $pair; done

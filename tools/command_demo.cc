@@ -266,13 +266,15 @@ void run_demo(const DemoArgs& a) {
     cml("cml_" + net, net, "range-voxel-point");
 
   // ---- downstream: linear probing and fine-tuning from random init, stage 1 or CML
-  const json s1map = {{"backbone.", "backbone."}, {"head_3d.", nullptr}, {"head_2d.", nullptr}, {"image_encoder.", nullptr}};
-  const json cmlmap = {{"student.backbone.", "backbone."}, {"student.head_3d.", nullptr}, {"experts.", nullptr}, {"moe.", nullptr}};
-  // The whole init_from of a downstream run (replacing the config's: `_delete_`), null for random init.
+  // The whole init_from of a downstream run (replacing the config's: `_delete_`), null for random
+  // init: the key maps of the shipped piece configs/_base_/init/from-<init>-backbone.json (the same
+  // the probe and fine-tuning configs compose) and the checkpoint of `run`.
   auto init_of = [&](const std::string& init, const std::string& run) -> json {
     if (init == "random") return nullptr;
-    return {{"_delete_", true}, {"path", p.ckpt(run)}, {"map", init == "stage1" ? s1map : cmlmap},
-            {"allow_missing", json::array({"head."})}};
+    json piece = shipped_config("_base_/init/from-" + init + "-backbone", json::object());
+    piece["path"] = p.ckpt(run);
+    piece["_delete_"] = true;  // set after loading: merged into the piece it would replace the piece itself
+    return piece;
   };
   auto run_of = [](const std::string& init, const std::string& net) {
     return (init == "stage1" ? "pretrain_" : "cml_") + net;
