@@ -6,13 +6,13 @@
 #include <filesystem>
 
 #include "limoe/data/dataset.h"
-#include "limoe/data/synthetic/world.h"
 #include "stages/common/dataset_config.h"
 #include "stages/pretrain/pretrain_task.h"
 #include "stages/probe/segmentation_task.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/stages/test_cml_fixtures.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/small_world.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -23,15 +23,11 @@ namespace fs = std::filesystem;
 // Two key frames of one scene, two sweeps before the second (the first starts the scene).
 fs::path sweep_dataset() {
   static const fs::path root = [] {
-    const fs::path r = limoe::test::scratch_dir("multi_sweep_nuscenes");
-    auto o = limoe::data::SyntheticOptions::from_preset("nuscenes-like");
-    o.seed = 8;
-    o.azimuth_steps = 120;
-    o.num_cameras = 0;
-    o.scans_per_scene = 2;
-    o.sweeps_per_scan = 2;
-    limoe::data::write_nuscenes_layout(o, r.string(), 2);
-    return r;
+    return limoe::test::SmallWorld("nuscenes-like", 8)
+        .azimuth_steps(120)
+        .scans_per_scene(2)
+        .sweeps(2)
+        .write_nuscenes(limoe::test::scratch_dir("multi_sweep_nuscenes"), 2);
   }();
   return root;
 }

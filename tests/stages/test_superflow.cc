@@ -8,13 +8,13 @@
 #include <cmath>
 #include <filesystem>
 
-#include "limoe/data/synthetic/world.h"
 #include "stages/common/superpixel_pooling.h"
 #include "stages/pretrain/view_consistent_superpixels.h"
 #include "stages/losses/superflow_loss.h"
 #include "stages/pretrain/superflow_batch.h"
 #include "tests/stages/pretrain_fixtures.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/small_world.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -53,17 +53,12 @@ double infonce_loops(const at::Tensor& a, const at::Tensor& b, double t) {
 // one, one camera with class masks; generated once per process.
 fs::path synthetic_sequence() {
   static const fs::path dir = [] {
-    const fs::path d = limoe::test::scratch_dir("superflow_sequence");
-    limoe::data::SyntheticOptions o = limoe::data::SyntheticOptions::from_preset("nuscenes-like");
-    o.seed = 12;
-    o.num_cameras = 1;
-    o.azimuth_steps = 360;
-    o.image_width = 224;
-    o.image_height = 112;
-    o.scans_per_scene = 3;
-    o.sweeps_per_scan = 2;
-    limoe::data::write_nuscenes_layout(o, d.string(), 3);
-    return d;
+    return limoe::test::SmallWorld("nuscenes-like", 12)
+        .azimuth_steps(360)
+        .cameras(1, 224, 112)
+        .scans_per_scene(3)
+        .sweeps(2)
+        .write_nuscenes(limoe::test::scratch_dir("superflow_sequence"), 3);
   }();
   return dir;
 }

@@ -12,9 +12,9 @@
 #include "limoe/corrupt/corruption_registry.h"
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/point_file.h"
-#include "limoe/data/synthetic/world.h"
 #include "limoe/io/atomic_file.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/small_world.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -37,13 +37,7 @@ limoe::data::NuScenesDataset open_nuscenes(const fs::path& root) {
 TEST_CASE("nuScenes-C writer: every setting reads back as the in-memory corruption", "[corrupt][dataset][nuscenes]") {
   const fs::path dir = limoe::test::scratch_dir("corrupt_nuscenes");
   const fs::path in = dir / "in", out = dir / "out";
-  limoe::data::SyntheticOptions so = limoe::data::SyntheticOptions::from_preset("nuscenes-like");
-  so.seed = 4;
-  so.azimuth_steps = 180;
-  so.num_cameras = 1;
-  so.image_width = 64;
-  so.image_height = 32;
-  limoe::data::write_nuscenes_layout(so, in.string(), 2);
+  limoe::test::SmallWorld("nuscenes-like", 4).cameras(1).write_nuscenes(in, 2);
 
   limoe::corrupt::CorruptOptions o;
   o.input_root = in.string();

@@ -16,6 +16,7 @@
 #include "limoe/data/synthetic/world.h"
 #include "limoe/io/atomic_file.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/small_world.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -25,6 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using limoe::data::Mat4;
 using limoe::data::SyntheticOptions;
+using limoe::test::SmallWorld;
 
 Eigen::Matrix4d to_eigen(const Mat4& m) {
   Eigen::Matrix4d e;
@@ -43,15 +45,6 @@ double max_offset(const at::Tensor& got, const at::Tensor& points, const Eigen::
     worst = std::max(worst, (Eigen::Vector3d(g[i][0], g[i][1], g[i][2]) - want.head<3>()).norm());
   }
   return worst;
-}
-
-// Small, fast synthetic options: few firings per turn, no camera.
-SyntheticOptions small_world(const std::string& preset, uint64_t seed) {
-  SyntheticOptions o = SyntheticOptions::from_preset(preset);
-  o.seed = seed;
-  o.azimuth_steps = 180;
-  o.num_cameras = 0;
-  return o;
 }
 
 }  // namespace
@@ -91,12 +84,7 @@ TEST_CASE("sweep compensation equals a hand-computed transform", "[data][tempora
 
 TEST_CASE("synthetic nuScenes sequence: consecutive key frames and compensated sweeps", "[data][temporal][nuscenes]") {
   const fs::path root = limoe::test::scratch_dir("temporal_nuscenes");
-  SyntheticOptions o = small_world("nuscenes-like", 31);
-  o.num_cameras = 1;
-  o.image_width = 64;
-  o.image_height = 32;
-  o.scans_per_scene = 3;
-  o.sweeps_per_scan = 2;
+  const SyntheticOptions o = SmallWorld("nuscenes-like", 31).cameras(1).scans_per_scene(3).sweeps(2).options();
   limoe::data::write_nuscenes_layout(o, root.string(), 4);  // scene 0: scans 0-2, scene 1: scan 3
   limoe::data::NuScenesOptions no;
   no.root = root.string();
@@ -178,8 +166,7 @@ TEST_CASE("synthetic nuScenes sequence: consecutive key frames and compensated s
 
 TEST_CASE("synthetic SemanticKITTI sequence: poses.txt, consecutive scans, scene cuts", "[data][temporal][kitti]") {
   const fs::path root = limoe::test::scratch_dir("temporal_kitti");
-  SyntheticOptions o = small_world("kitti-like", 5);
-  o.scans_per_scene = 3;
+  const SyntheticOptions o = SmallWorld("kitti-like", 5).scans_per_scene(3).options();
   limoe::data::write_kitti_layout(o, root.string(), 4, "00");  // a scene cut between scans 2 and 3
   const fs::path seq = root / "sequences" / "00";
   REQUIRE(fs::exists(seq / "poses.txt"));
@@ -227,8 +214,7 @@ TEST_CASE("synthetic SemanticKITTI sequence: poses.txt, consecutive scans, scene
 
 TEST_CASE("nuScenes sweeps: a dangling sample_data prev link names its record", "[data][temporal][nuscenes]") {
   const fs::path root = limoe::test::scratch_dir("temporal_nuscenes_bad");
-  SyntheticOptions o = small_world("nuscenes-like", 2);
-  o.scans_per_scene = 2;
+  const SyntheticOptions o = SmallWorld("nuscenes-like", 2).scans_per_scene(2).options();
   limoe::data::write_nuscenes_layout(o, root.string(), 2);
   const fs::path sd = root / "v1.0-mini" / "sample_data.json";
   nlohmann::json rows = nlohmann::json::parse(limoe::io::read_file(sd.string()));
@@ -248,9 +234,7 @@ TEST_CASE("nuScenes sweeps: a dangling sample_data prev link names its record", 
 
 TEST_CASE("with_earlier_sweeps: the multi-sweep input of the downstream stages", "[data][temporal][sweeps]") {
   const fs::path root = limoe::test::scratch_dir("temporal_sweep_input");
-  SyntheticOptions o = small_world("nuscenes-like", 41);
-  o.scans_per_scene = 2;
-  o.sweeps_per_scan = 2;
+  const SyntheticOptions o = SmallWorld("nuscenes-like", 41).scans_per_scene(2).sweeps(2).options();
   limoe::data::write_nuscenes_layout(o, root.string(), 2);
   limoe::data::DatasetSpec spec;
   spec.root = root.string();
