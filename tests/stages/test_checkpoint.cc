@@ -65,6 +65,16 @@ Checkpoint sample_checkpoint(torch::nn::Module& model, torch::optim::Optimizer& 
   return c;
 }
 
+// A SrcNet and its AdamW with their sample_checkpoint saved at `path`: what the error and
+// init_from tests read back.
+struct SavedSrcNet {
+  explicit SavedSrcNet(std::string file) : path(std::move(file)) { save_checkpoint(path, sample); }
+  SrcNet net;
+  torch::optim::AdamW opt{net->parameters(), torch::optim::AdamWOptions(0.01)};
+  Checkpoint sample = sample_checkpoint(*net, opt);
+  std::string path;
+};
+
 void write_bytes(const fs::path& p, const std::string& s) {
   std::ofstream(p, std::ios::binary | std::ios::trunc).write(s.data(), static_cast<std::streamsize>(s.size()));
 }
@@ -166,11 +176,8 @@ TEST_CASE("Checkpoint round trip keeps every field bit for bit", "[stages][check
 
 TEST_CASE("Truncated, corrupt and foreign checkpoints give errors naming the file", "[stages][checkpoint][errors]") {
   const auto dir = limoe::test::scratch_dir("ckpt_errors");
-  SrcNet net;
-  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(0.01));
-  const std::string good = (dir / "good.ckpt").string();
-  save_checkpoint(good, sample_checkpoint(*net, opt));
-  const std::string bytes = limoe::io::read_file(good);
+  const SavedSrcNet src((dir / "good.ckpt").string());
+  const std::string bytes = limoe::io::read_file(src.path);
 
   const auto trunc = dir / "trunc.ckpt";
   write_bytes(trunc, bytes.substr(0, bytes.size() / 2));
@@ -189,7 +196,7 @@ TEST_CASE("Truncated, corrupt and foreign checkpoints give errors naming the fil
   CHECK_THROWS_WITH(load_checkpoint(corrupt.string()), Catch::Contains("bytes after the payload"));
 
   const auto foreign = dir / "foreign.pt";
-  torch::save(net, foreign.string());
+  torch::save(src.net, foreign.string());
   CHECK_THROWS_WITH(load_checkpoint(foreign.string()),
                     Catch::Contains(foreign.string()) && Catch::Contains("not a LiMoE checkpoint") &&
                         Catch::Contains("plain torch archive"));
@@ -202,11 +209,9 @@ TEST_CASE("Truncated, corrupt and foreign checkpoints give errors naming the fil
 TEST_CASE("A checkpoint whose checksum matches but whose pickle lies is refused before LibTorch reads it",
           "[stages][checkpoint][errors]") {
   const auto dir = limoe::test::scratch_dir("ckpt_lying_pickle");
-  SrcNet net;
-  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(0.01));
-  const std::string good = (dir / "good.ckpt").string();
-  const Checkpoint sample = sample_checkpoint(*net, opt);
-  save_checkpoint(good, sample);
+  SavedSrcNet src((dir / "good.ckpt").string());
+  const std::string& good = src.path;
+  const Checkpoint& sample = src.sample;
   const std::string bytes = limoe::io::read_file(good);
   REQUIRE(checkpoint_envelope(bytes.substr(32)) == bytes);  // the envelope above is the real one
 
@@ -222,7 +227,7 @@ TEST_CASE("A checkpoint whose checksum matches but whose pickle lies is refused 
                     Catch::StartsWith(plain.string() + ": malformed torch archive: data.pkl") &&
                         Catch::Contains("string of 1073741824 bytes"));
   // The optimizer state is a torch archive of its own inside the checkpoint.
-  CHECK_THROWS_WITH(load_optimizer_state(opt, sample.optimizer.substr(0, sample.optimizer.size() / 2), good),
+  CHECK_THROWS_WITH(load_optimizer_state(src.opt, sample.optimizer.substr(0, sample.optimizer.size() / 2), good),
                     Catch::StartsWith(good + " (optimizer state): malformed torch archive: "));
   CHECK(load_checkpoint(good).step == 123);
 }
@@ -252,10 +257,9 @@ TEST_CASE("Model and optimizer state that do not fit are reported, not loaded", 
 
 TEST_CASE("init_from maps prefixes and loads the weights", "[stages][checkpoint][init_from]") {
   const auto dir = limoe::test::scratch_dir("init_from");
-  SrcNet src;
-  torch::optim::AdamW opt(src->parameters(), torch::optim::AdamWOptions(0.01));
-  const std::string path = (dir / "stage1.ckpt").string();
-  save_checkpoint(path, sample_checkpoint(*src, opt));
+  const SavedSrcNet saved((dir / "stage1.ckpt").string());
+  const SrcNet& src = saved.net;
+  const std::string& path = saved.path;
 
   nlohmann::json j = {{"path", path},
                       {"map", {{"encoder.", "backbone."}, {"norm.", "norm."}, {"head.", nullptr}}},
@@ -278,10 +282,9 @@ TEST_CASE("init_from maps prefixes and loads the weights", "[stages][checkpoint]
 TEST_CASE("init_from strictness: missing and unexpected keys are errors naming the file and keys",
           "[stages][checkpoint][init_from][errors]") {
   const auto dir = limoe::test::scratch_dir("init_from_strict");
-  SrcNet src;
-  torch::optim::AdamW opt(src->parameters(), torch::optim::AdamWOptions(0.01));
-  const std::string path = (dir / "stage1.ckpt").string();
-  save_checkpoint(path, sample_checkpoint(*src, opt));
+  const SavedSrcNet saved((dir / "stage1.ckpt").string());
+  const SrcNet& src = saved.net;
+  const std::string& path = saved.path;
   DstNet dst;
   const auto untouched = dst->backbone->weight.clone();
 

@@ -64,6 +64,19 @@ std::vector<int64_t> slow_first_point(const at::Tensor& labels, const at::Tensor
   return out;
 }
 
+// `fast` (a group-label function of limoe::stages) against its slow loop `slow` on random labels in
+// 0..5 over 40 groups with C = 5 (so label 5 is out of range like an ignore id), for N = 0, 1, 7, 500.
+template <typename Fast, typename Slow>
+void check_group_labels_against_loop(uint64_t seed, Fast fast, Slow slow) {
+  torch::manual_seed(seed);
+  for (int64_t n : {0, 1, 7, 500}) {
+    const at::Tensor l = at::randint(0, 6, {n}, at::kLong), g = at::randint(0, 40, {n}, at::kLong);
+    const at::Tensor got = fast(l, g, 40, 5);
+    const std::vector<int64_t> want = slow(l, g, 40, 5);
+    for (int64_t i = 0; i < 40; ++i) CHECK(got[i].item<int64_t>() == want[static_cast<size_t>(i)]);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("first_point_labels: hand example and slow loop", "[stages][sms]") {
@@ -77,13 +90,7 @@ TEST_CASE("first_point_labels: hand example and slow loop", "[stages][sms]") {
   // Out of order: the lowest index wins, not the lowest group position.
   CHECK(at::equal(limoe::stages::first_point_labels(at::tensor({1, 0, 2}, at::kLong), at::tensor({1, 0, 1}, at::kLong), 2, 3),
                   at::tensor({0, 1}, at::kLong)));
-  torch::manual_seed(5);
-  for (int64_t n : {0, 1, 7, 500}) {
-    const at::Tensor l = at::randint(0, 6, {n}, at::kLong), g = at::randint(0, 40, {n}, at::kLong);
-    const auto got = limoe::stages::first_point_labels(l, g, 40, 5);
-    const auto want = slow_first_point(l, g, 40, 5);
-    for (int64_t i = 0; i < 40; ++i) CHECK(got[i].item<int64_t>() == want[static_cast<size_t>(i)]);
-  }
+  check_group_labels_against_loop(5, limoe::stages::first_point_labels, slow_first_point);
   CHECK_THROWS_WITH(limoe::stages::first_point_labels(labels, groups, 3, C), Catch::Contains("groups outside"));
 }
 
@@ -95,13 +102,7 @@ TEST_CASE("majority_labels and range_image_labels: hand example and slow loop", 
   const at::Tensor groups = at::tensor({0, 0, 0, 1, 1, 2, 4, 4, 4}, at::kLong);
   CHECK(at::equal(limoe::stages::majority_labels(labels, groups, 5, C), at::tensor({2, 1, 4, 4, 0}, at::kLong)));
   // Random sweep against the loop.
-  torch::manual_seed(3);
-  for (int64_t n : {0, 1, 7, 500}) {
-    const at::Tensor l = at::randint(0, 6, {n}, at::kLong), g = at::randint(0, 40, {n}, at::kLong);
-    const auto got = limoe::stages::majority_labels(l, g, 40, 5);
-    const auto want = slow_majority(l, g, 40, 5);
-    for (int64_t i = 0; i < 40; ++i) CHECK(got[i].item<int64_t>() == want[static_cast<size_t>(i)]);
-  }
+  check_group_labels_against_loop(3, limoe::stages::majority_labels, slow_majority);
   // Range image: two scans, 2x3 pixels.
   const at::Tensor rl = limoe::stages::range_image_labels(at::tensor({1, 1, 0, 2}, at::kLong), at::tensor({0, 0, 0, 1}, at::kLong),
                                                           at::tensor({0, 0, 1, 1}, at::kLong), at::tensor({2, 2, 0, 1}, at::kLong),

@@ -18,6 +18,7 @@
 #include "limoe/io/atomic_file.h"
 #include "stages/eval/predict.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/small_world.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
 #include <catch2/catch.hpp>
@@ -45,15 +46,8 @@ limoe::stages::LoadedSegmentor submission_fake_model() {
 
 const fs::path& synthetic_nuscenes_root() {
   static const fs::path root = [] {
-    const fs::path r = limoe::test::scratch_dir("submission_nuscenes_data");
-    fs::remove_all(r);
-    auto o = limoe::data::SyntheticOptions::from_preset("nuscenes-like");
-    o.azimuth_steps = 240;
-    o.num_cameras = 1;
-    o.image_width = 64;
-    o.image_height = 32;
-    limoe::data::write_nuscenes_layout(o, r.string(), 3);
-    return r;
+    return limoe::test::SmallWorld().azimuth_steps(240).cameras(1).write_nuscenes(
+        limoe::test::scratch_dir("submission_nuscenes_data"), 3);
   }();
   return root;
 }
@@ -70,7 +64,6 @@ TEST_CASE("infer --submission nuscenes: names, uint8 ids 1..16 = argmax through 
   const auto model = submission_fake_model();
   const fs::path root = synthetic_nuscenes_root();
   const fs::path out = limoe::test::scratch_dir("submission_nuscenes_out");
-  fs::remove_all(out);
   limoe::stages::InferOptions o;
   o.input = root.string();
   o.output = out.string();
@@ -158,7 +151,6 @@ TEST_CASE("infer --submission: bad classes, map, layout and input name the file"
   o.submission.class_map = limoe::test::source_path("configs/submission/synthetic_to_nuscenes.json").string();
   // A SemanticKITTI root and a folder of scans are no nuScenes dataset.
   const fs::path kitti = limoe::test::scratch_dir("submission_kitti_data");
-  fs::remove_all(kitti);
   auto so = limoe::data::SyntheticOptions::from_preset("kitti-like");
   so.azimuth_steps = 120;
   so.num_cameras = 0;
@@ -186,13 +178,9 @@ TEST_CASE("infer --submission semantickitti: sequences/SS/predictions/NNNNNN.lab
           "[stages][eval][submission]") {
   const auto model = submission_fake_model();
   const fs::path kitti = limoe::test::scratch_dir("submission_kitti_layout");
-  fs::remove_all(kitti);
-  auto so = limoe::data::SyntheticOptions::from_preset("kitti-like");
-  so.azimuth_steps = 120;
-  so.num_cameras = 0;
-  limoe::data::write_kitti_layout(so, kitti.string(), 2, "08");
+  limoe::data::write_kitti_layout(limoe::test::SmallWorld("kitti-like").azimuth_steps(120).options(), kitti.string(), 2,
+                                  "08");
   const fs::path out = limoe::test::scratch_dir("submission_kitti_out");
-  fs::remove_all(out);
   limoe::stages::InferOptions o;
   o.input = kitti.string();
   o.output = out.string();
