@@ -16,6 +16,7 @@
 #include "limoe/data/kitti_reader.h"
 #include "limoe/data/point_file.h"
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/json_text.h"
 
 namespace limoe::corrupt {
 namespace fs = std::filesystem;
@@ -44,12 +45,7 @@ std::string input_label_map(const CorruptOptions& options, const std::string& la
   if (!options.label_map.empty()) return options.label_map;
   const fs::path manifest = fs::path(options.input_root) / data::kDatasetManifest;
   if (fs::exists(manifest)) {
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(io::read_file(manifest.string()));
-    } catch (const nlohmann::json::exception& e) {
-      throw std::runtime_error(manifest.string() + ": invalid JSON: " + e.what());
-    }
+    const nlohmann::json j = io::read_json_file(manifest.string());
     if (j.is_object() && j.contains("label_map") && j["label_map"].is_string()) return j["label_map"].get<std::string>();
   }
   return layout_default;

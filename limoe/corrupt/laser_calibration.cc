@@ -3,10 +3,11 @@
 
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <stdexcept>
+
+#include "limoe/io/atomic_file.h"
 
 namespace limoe::corrupt {
 namespace {
@@ -92,11 +93,7 @@ LaserCalibration parse_laser_calibration(const std::string& text, const std::str
 }
 
 LaserCalibration read_laser_calibration(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": laser calibration file not found or unreadable");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_laser_calibration(ss.str(), path);
+  return parse_laser_calibration(io::read_file(path, "laser calibration file"), path);
 }
 
 }  // namespace limoe::corrupt

@@ -8,6 +8,7 @@
 #include "limoe/data/nuscenes_reader.h"
 #include "limoe/data/nuscenes_splits.h"
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/json_text.h"
 
 #include <nlohmann/json.hpp>
 
@@ -16,46 +17,30 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class KittiAdapter : public Dataset {
+// A layout's reader (KittiDataset, NuScenesDataset) behind the Dataset interface.
+template <typename Reader>
+class ReaderAdapter : public Dataset {
  public:
-  explicit KittiAdapter(KittiOptions o) : ds_(std::move(o)) {}
+  template <typename Options>
+  ReaderAdapter(Options o, std::string layout) : ds_(std::move(o)), layout_(std::move(layout)) {}
   size_t size() const override { return ds_.size(); }
   std::string id(size_t i) const override { return ds_.id(i); }
   Scan get(size_t i) const override { return ds_.get(i); }
   const LabelMap& label_map() const override { return ds_.label_map(); }
-  std::string layout() const override { return "kitti"; }
+  std::string layout() const override { return layout_; }
   std::optional<size_t> neighbour(size_t i, int64_t step) const override { return ds_.neighbour(i, step); }
   MultiSweep sweeps(size_t i, int64_t count) const override { return ds_.sweeps(i, count); }
 
  private:
-  KittiDataset ds_;
-};
-
-class NuScenesAdapter : public Dataset {
- public:
-  explicit NuScenesAdapter(NuScenesOptions o) : ds_(std::move(o)) {}
-  size_t size() const override { return ds_.size(); }
-  std::string id(size_t i) const override { return ds_.id(i); }
-  Scan get(size_t i) const override { return ds_.get(i); }
-  const LabelMap& label_map() const override { return ds_.label_map(); }
-  std::string layout() const override { return "nuscenes"; }
-  std::optional<size_t> neighbour(size_t i, int64_t step) const override { return ds_.neighbour(i, step); }
-  MultiSweep sweeps(size_t i, int64_t count) const override { return ds_.sweeps(i, count); }
-
- private:
-  NuScenesDataset ds_;
+  Reader ds_;
+  std::string layout_;
 };
 
 // <root>/dataset.json (written by `limoe_train generate`), or an empty object.
 nlohmann::json read_manifest(const fs::path& root) {
   const fs::path manifest = root / kDatasetManifest;
   if (!fs::exists(manifest)) return nlohmann::json::object();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(io::read_file(manifest.string()));
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(manifest.string() + ": invalid JSON: " + e.what());
-  }
+  const nlohmann::json j = io::read_json_file(manifest.string());
   if (!j.is_object() || (j.contains("label_map") && !j["label_map"].is_string()) ||
       (j.contains("camera_channels") && !j["camera_channels"].is_array()))
     throw std::runtime_error(manifest.string() +
@@ -108,7 +93,7 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
     o.load_images = spec.load_images;
     if (no_cameras) o.cameras.clear();
     else if (!spec.cameras.empty()) o.cameras = spec.cameras;
-    return std::make_unique<KittiAdapter>(std::move(o));
+    return std::make_unique<ReaderAdapter<KittiDataset>>(std::move(o), "kitti");
   }
   if (layout == "nuscenes") {
     NuScenesOptions o;
@@ -120,7 +105,7 @@ std::unique_ptr<Dataset> open_dataset(const DatasetSpec& spec) {
     if (no_cameras) o.cameras.clear();
     else if (!spec.cameras.empty()) o.cameras = spec.cameras;
     else if (manifest.contains("camera_channels")) o.cameras = manifest["camera_channels"].get<std::vector<std::string>>();
-    return std::make_unique<NuScenesAdapter>(std::move(o));
+    return std::make_unique<ReaderAdapter<NuScenesDataset>>(std::move(o), "nuscenes");
   }
   throw std::invalid_argument("open_dataset: unknown layout '" + layout + "' (auto, kitti, nuscenes)");
 }

@@ -89,6 +89,30 @@ Quat get_rotation(const json& rec, const Where& w) {
   return q;
 }
 
+// The optional "camera_intrinsic" of a calibrated_sensor record: absent or [] for a LiDAR, else a
+// camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0.
+std::optional<Mat3> get_camera_intrinsic(const json& rec, const Where& w) {
+  const auto it = rec.find("camera_intrinsic");
+  if (it == rec.end() || (it->is_array() && it->empty())) return std::nullopt;
+  if (!it->is_array() || it->size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
+  Mat3 k{};
+  for (size_t r = 0; r < 3; ++r) {
+    const json& row = (*it)[r];
+    if (!row.is_array() || row.size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
+    for (size_t c = 0; c < 3; ++c) {
+      if (!row[c].is_number()) fail(w, "camera_intrinsic must hold numbers only");
+      k[r * 3 + c] = row[c].get<double>();
+    }
+  }
+  // A zero or garbled matrix would project every point to NaN or to one pixel without a word.
+  const bool finite = std::all_of(k.begin(), k.end(), [](double v) { return std::isfinite(v); });
+  if (!finite || !(k[0] > 0) || !(k[4] > 0) || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
+    fail(w, "camera_intrinsic is not a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0 (got fx " +
+                std::to_string(k[0]) + ", fy " + std::to_string(k[4]) + ", last row [" + std::to_string(k[6]) + ", " +
+                std::to_string(k[7]) + ", " + std::to_string(k[8]) + "])");
+  return k;
+}
+
 template <typename T>
 void index_tokens(const std::vector<T>& rows, std::unordered_map<std::string, size_t>& index,
                   const std::string& file) {
@@ -110,6 +134,24 @@ const auto& lookup(const Map& index, const std::string& token, const std::string
   return it->second;
 }
 
+// Streams the records of a table into `rows`: each row's token read first (so every later message
+// names it), then `fill(record, where, row)` for the rest; then indexes the tokens when `index` is
+// given. `required` and `present` as for for_each_record.
+template <typename T, typename Fill>
+void read_rows(const std::string& dir, const char* table, bool required, bool* present, std::vector<T>& rows,
+               std::unordered_map<std::string, size_t>* index, Fill&& fill) {
+  const std::string file = table_file(dir, table);
+  for_each_record(dir, table, required, present, [&](const json& rec, size_t i) {
+    Where w{file, i, {}};
+    T row;
+    row.token = get_string(rec, "token", w);
+    w.token = row.token;
+    fill(rec, w, row);
+    rows.push_back(std::move(row));
+  });
+  if (index) index_tokens(rows, *index, file);
+}
+
 }  // namespace
 
 NuScenesTables NuScenesTables::load(const std::string& table_dir) {
@@ -118,154 +160,91 @@ NuScenesTables NuScenesTables::load(const std::string& table_dir) {
   t.dir_ = table_dir;
   const std::string f_sample = table_file(table_dir, "sample"), f_sd = table_file(table_dir, "sample_data"),
                     f_cs = table_file(table_dir, "calibrated_sensor"), f_ep = table_file(table_dir, "ego_pose"),
-                    f_sensor = table_file(table_dir, "sensor"), f_seg = table_file(table_dir, "lidarseg"),
-                    f_cat = table_file(table_dir, "category");
+                    f_sensor = table_file(table_dir, "sensor"), f_cat = table_file(table_dir, "category");
 
-  {
-    for_each_record(table_dir, "sensor", true, nullptr, [&](const json& rec, size_t i) {
-      Where w{f_sensor, i, {}};
-      NuSensor s;
-      s.token = get_string(rec, "token", w);
-      w.token = s.token;
-      s.channel = get_string(rec, "channel", w);
-      s.modality = get_string(rec, "modality", w);
-      t.sensors_.push_back(std::move(s));
-    });
-    index_tokens(t.sensors_, t.sensor_index_, f_sensor);
-  }
-  {
-    for_each_record(table_dir, "calibrated_sensor", true, nullptr, [&](const json& rec, size_t i) {
-      Where w{f_cs, i, {}};
-      NuCalibratedSensor c;
-      c.token = get_string(rec, "token", w);
-      w.token = c.token;
-      c.sensor_token = get_string(rec, "sensor_token", w);
-      if (!t.sensor_index_.count(c.sensor_token))
-        fail(w, "sensor_token '" + c.sensor_token + "' not found in " + f_sensor);
-      c.translation = get_vector<3>(rec, "translation", w);
-      c.rotation = get_rotation(rec, w);
-      const auto it = rec.find("camera_intrinsic");
-      if (it != rec.end() && !(it->is_array() && it->empty())) {
-        if (!it->is_array() || it->size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
-        Mat3 k{};
-        for (size_t r = 0; r < 3; ++r) {
-          const json& row = (*it)[r];
-          if (!row.is_array() || row.size() != 3) fail(w, "camera_intrinsic must be [] or a 3x3 array");
-          for (size_t c2 = 0; c2 < 3; ++c2) {
-            if (!row[c2].is_number()) fail(w, "camera_intrinsic must hold numbers only");
-            k[r * 3 + c2] = row[c2].get<double>();
-          }
-        }
-        // A zero or garbled matrix would project every point to NaN or to one pixel without a word.
-        const bool finite = std::all_of(k.begin(), k.end(), [](double v) { return std::isfinite(v); });
-        if (!finite || !(k[0] > 0) || !(k[4] > 0) || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1)
-          fail(w, "camera_intrinsic is not a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0 (got fx " +
-                      std::to_string(k[0]) + ", fy " + std::to_string(k[4]) + ", last row [" + std::to_string(k[6]) + ", " +
-                      std::to_string(k[7]) + ", " + std::to_string(k[8]) + "])");
-        c.camera_intrinsic = k;
-      }
-      t.calibrated_sensors_.push_back(std::move(c));
-    });
-    index_tokens(t.calibrated_sensors_, t.calibrated_sensor_index_, f_cs);
-  }
-  {
-    for_each_record(table_dir, "ego_pose", true, nullptr, [&](const json& rec, size_t i) {
-      Where w{f_ep, i, {}};
-      NuEgoPose e;
-      e.token = get_string(rec, "token", w);
-      w.token = e.token;
-      e.translation = get_vector<3>(rec, "translation", w);
-      e.rotation = get_rotation(rec, w);
-      e.timestamp = get_number(rec, "timestamp", w);
-      t.ego_poses_.push_back(std::move(e));
-    });
-    index_tokens(t.ego_poses_, t.ego_pose_index_, f_ep);
-  }
+  read_rows(table_dir, "sensor", true, nullptr, t.sensors_, &t.sensor_index_,
+            [&](const json& rec, const Where& w, NuSensor& s) {
+              s.channel = get_string(rec, "channel", w);
+              s.modality = get_string(rec, "modality", w);
+            });
+  read_rows(table_dir, "calibrated_sensor", true, nullptr, t.calibrated_sensors_, &t.calibrated_sensor_index_,
+            [&](const json& rec, const Where& w, NuCalibratedSensor& c) {
+              c.sensor_token = get_string(rec, "sensor_token", w);
+              if (!t.sensor_index_.count(c.sensor_token))
+                fail(w, "sensor_token '" + c.sensor_token + "' not found in " + f_sensor);
+              c.translation = get_vector<3>(rec, "translation", w);
+              c.rotation = get_rotation(rec, w);
+              c.camera_intrinsic = get_camera_intrinsic(rec, w);
+            });
+  read_rows(table_dir, "ego_pose", true, nullptr, t.ego_poses_, &t.ego_pose_index_,
+            [&](const json& rec, const Where& w, NuEgoPose& e) {
+              e.translation = get_vector<3>(rec, "translation", w);
+              e.rotation = get_rotation(rec, w);
+              e.timestamp = get_number(rec, "timestamp", w);
+            });
   bool has_scene = false;
   std::set<std::string> scene_tokens;
-  {
-    for_each_record(table_dir, "scene", false, &has_scene, [&](const json& rec, size_t i) {
-      scene_tokens.insert(get_string(rec, "token", {table_file(table_dir, "scene"), i, {}}));
-    });
+  for_each_record(table_dir, "scene", false, &has_scene, [&](const json& rec, size_t i) {
+    scene_tokens.insert(get_string(rec, "token", {table_file(table_dir, "scene"), i, {}}));
+  });
+  read_rows(table_dir, "sample", true, nullptr, t.samples_, &t.sample_index_,
+            [&](const json& rec, const Where& w, NuSample& s) {
+              s.scene_token = get_string(rec, "scene_token", w);
+              s.timestamp = get_number(rec, "timestamp", w);
+              if (has_scene && !scene_tokens.count(s.scene_token))
+                fail(w, "scene_token '" + s.scene_token + "' not found in " + table_file(table_dir, "scene"));
+            });
+  read_rows(table_dir, "sample_data", true, nullptr, t.sample_data_, &t.sample_data_index_,
+            [&](const json& rec, const Where& w, NuSampleData& d) {
+              d.sample_token = get_string(rec, "sample_token", w);
+              d.ego_pose_token = get_string(rec, "ego_pose_token", w);
+              d.calibrated_sensor_token = get_string(rec, "calibrated_sensor_token", w);
+              d.filename = get_string(rec, "filename", w);
+              if (rec.contains("fileformat")) d.fileformat = get_string(rec, "fileformat", w);
+              if (rec.contains("width")) d.width = static_cast<int64_t>(get_number(rec, "width", w));
+              if (rec.contains("height")) d.height = static_cast<int64_t>(get_number(rec, "height", w));
+              d.timestamp = get_number(rec, "timestamp", w);
+              const json& kf = field(rec, "is_key_frame", w);
+              if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
+              d.is_key_frame = kf.get<bool>();
+              if (rec.contains("prev")) d.prev = get_string(rec, "prev", w);
+              if (rec.contains("next")) d.next = get_string(rec, "next", w);
+              if (!t.sample_index_.count(d.sample_token))
+                fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
+              if (!t.ego_pose_index_.count(d.ego_pose_token))
+                fail(w, "ego_pose_token '" + d.ego_pose_token + "' not found in " + f_ep);
+              if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
+                fail(w, "calibrated_sensor_token '" + d.calibrated_sensor_token + "' not found in " + f_cs);
+            });
+  for (size_t i = 0; i < t.sample_data_.size(); ++i) {
+    const NuSampleData& d = t.sample_data_[i];
+    if (!d.is_key_frame) continue;
+    const std::string& channel = t.sensor_of(d).channel;
+    auto& by_channel = t.keyframes_[d.sample_token];
+    if (!by_channel.emplace(channel, d.token).second)
+      fail({f_sd, i, d.token}, "sample '" + d.sample_token + "' has two key-frame records for channel " + channel);
   }
-  {
-    for_each_record(table_dir, "sample", true, nullptr, [&](const json& rec, size_t i) {
-      Where w{f_sample, i, {}};
-      NuSample s;
-      s.token = get_string(rec, "token", w);
-      w.token = s.token;
-      s.scene_token = get_string(rec, "scene_token", w);
-      s.timestamp = get_number(rec, "timestamp", w);
-      if (has_scene && !scene_tokens.count(s.scene_token))
-        fail(w, "scene_token '" + s.scene_token + "' not found in " + table_file(table_dir, "scene"));
-      t.samples_.push_back(std::move(s));
-    });
-    index_tokens(t.samples_, t.sample_index_, f_sample);
-  }
-  {
-    for_each_record(table_dir, "sample_data", true, nullptr, [&](const json& rec, size_t i) {
-      Where w{f_sd, i, {}};
-      NuSampleData d;
-      d.token = get_string(rec, "token", w);
-      w.token = d.token;
-      d.sample_token = get_string(rec, "sample_token", w);
-      d.ego_pose_token = get_string(rec, "ego_pose_token", w);
-      d.calibrated_sensor_token = get_string(rec, "calibrated_sensor_token", w);
-      d.filename = get_string(rec, "filename", w);
-      if (rec.contains("fileformat")) d.fileformat = get_string(rec, "fileformat", w);
-      if (rec.contains("width")) d.width = static_cast<int64_t>(get_number(rec, "width", w));
-      if (rec.contains("height")) d.height = static_cast<int64_t>(get_number(rec, "height", w));
-      d.timestamp = get_number(rec, "timestamp", w);
-      const json& kf = field(rec, "is_key_frame", w);
-      if (!kf.is_boolean()) fail(w, "field 'is_key_frame' must be true or false");
-      d.is_key_frame = kf.get<bool>();
-      if (rec.contains("prev")) d.prev = get_string(rec, "prev", w);
-      if (rec.contains("next")) d.next = get_string(rec, "next", w);
-      if (!t.sample_index_.count(d.sample_token)) fail(w, "sample_token '" + d.sample_token + "' not found in " + f_sample);
-      if (!t.ego_pose_index_.count(d.ego_pose_token)) fail(w, "ego_pose_token '" + d.ego_pose_token + "' not found in " + f_ep);
-      if (!t.calibrated_sensor_index_.count(d.calibrated_sensor_token))
-        fail(w, "calibrated_sensor_token '" + d.calibrated_sensor_token + "' not found in " + f_cs);
-      t.sample_data_.push_back(std::move(d));
-    });
-    index_tokens(t.sample_data_, t.sample_data_index_, f_sd);
-    for (size_t i = 0; i < t.sample_data_.size(); ++i) {
-      const NuSampleData& d = t.sample_data_[i];
-      if (!d.is_key_frame) continue;
-      const std::string& channel = t.sensor_of(d).channel;
-      auto& by_channel = t.keyframes_[d.sample_token];
-      if (!by_channel.emplace(channel, d.token).second)
-        fail({f_sd, i, d.token}, "sample '" + d.sample_token + "' has two key-frame records for channel " + channel);
-    }
-  }
-  {
-    for_each_record(table_dir, "lidarseg", false, &t.has_lidarseg_, [&](const json& rec, size_t i) {
-      Where w{f_seg, i, {}};
-      NuLidarseg l;
-      l.token = get_string(rec, "token", w);
-      w.token = l.token;
-      l.sample_data_token = get_string(rec, "sample_data_token", w);
-      l.filename = get_string(rec, "filename", w);
-      if (!t.sample_data_index_.count(l.sample_data_token))
-        fail(w, "sample_data_token '" + l.sample_data_token + "' not found in " + f_sd);
-      if (!t.lidarseg_by_sample_data_.emplace(l.sample_data_token, t.lidarseg_.size()).second)
-        fail(w, "second lidarseg record for sample_data " + l.sample_data_token);
-      t.lidarseg_.push_back(std::move(l));
-    });
-  }
-  {
-    bool has_category = false;
-    std::set<int64_t> seen;
-    for_each_record(table_dir, "category", false, &has_category, [&](const json& rec, size_t i) {
-      Where w{f_cat, i, {}};
-      get_string(rec, "token", w);
-      get_string(rec, "name", w);
-      if (!rec.contains("index")) return;  // plain v1.0 / Lyft categories have no lidarseg index
-      const double idx = get_number(rec, "index", w);
-      if (idx < 0 || idx != std::floor(idx)) fail(w, "field 'index' must be a non-negative integer");
-      if (!seen.insert(static_cast<int64_t>(idx)).second)
-        fail(w, "category index " + std::to_string(static_cast<int64_t>(idx)) + " appears twice");
-    });
-  }
+  read_rows(table_dir, "lidarseg", false, &t.has_lidarseg_, t.lidarseg_, nullptr,
+            [&](const json& rec, const Where& w, NuLidarseg& l) {
+              l.sample_data_token = get_string(rec, "sample_data_token", w);
+              l.filename = get_string(rec, "filename", w);
+              if (!t.sample_data_index_.count(l.sample_data_token))
+                fail(w, "sample_data_token '" + l.sample_data_token + "' not found in " + f_sd);
+              if (!t.lidarseg_by_sample_data_.emplace(l.sample_data_token, t.lidarseg_.size()).second)
+                fail(w, "second lidarseg record for sample_data " + l.sample_data_token);
+            });
+  bool has_category = false;
+  std::set<int64_t> seen;
+  for_each_record(table_dir, "category", false, &has_category, [&](const json& rec, size_t i) {
+    Where w{f_cat, i, {}};
+    get_string(rec, "token", w);
+    get_string(rec, "name", w);
+    if (!rec.contains("index")) return;  // plain v1.0 / Lyft categories have no lidarseg index
+    const double idx = get_number(rec, "index", w);
+    if (idx < 0 || idx != std::floor(idx)) fail(w, "field 'index' must be a non-negative integer");
+    if (!seen.insert(static_cast<int64_t>(idx)).second)
+      fail(w, "category index " + std::to_string(static_cast<int64_t>(idx)) + " appears twice");
+  });
   return t;
 }
 

@@ -62,9 +62,13 @@ void write_text_atomically(const std::string& path, const std::string& content) 
   write_file_atomically(path, [&](std::ostream& os) { os << content; });
 }
 
-std::string read_file(const std::string& path) {
+std::string read_file(const std::string& path) { return read_file(path, ""); }
+
+std::string read_file(const std::string& path, const std::string& what) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open file (missing or unreadable)");
+  if (!in)
+    throw std::runtime_error(path + (what.empty() ? ": cannot open file (missing or unreadable)"
+                                                  : ": " + what + " not found or unreadable"));
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) throw std::runtime_error(path + ": read error");

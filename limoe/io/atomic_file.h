@@ -18,5 +18,7 @@ void write_text_atomically(const std::string& path, const std::string& content);
 
 // Reads a whole file; throws naming the path when it cannot be opened or read.
 std::string read_file(const std::string& path);
+// The same with `what` saying what the file is for: "<path>: <what> not found or unreadable".
+std::string read_file(const std::string& path, const std::string& what);
 
 }  // namespace limoe::io

@@ -6,12 +6,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <numeric>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 
+#include "limoe/io/atomic_file.h"
+#include "limoe/io/json_text.h"
 #include "limoe/io/resources.h"
 
 namespace limoe::metrics {
@@ -44,12 +45,7 @@ double RobustnessBaseline::average_of(const std::string& corruption) const {
 }
 
 RobustnessBaseline parse_robustness_baseline(const std::string& json_text, const std::string& origin) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw std::runtime_error(origin + ": invalid JSON: " + e.what());
-  }
+  const nlohmann::json j = io::parse_json(json_text, origin);
   if (!j.is_object()) throw std::runtime_error(origin + ": top level must be an object");
   static const std::set<std::string> kTop = {"name", "benchmark", "unit", "clean", "corruptions", "source",
                                              "model", "mce", "mrr", "note"};
@@ -95,11 +91,7 @@ RobustnessBaseline parse_robustness_baseline(const std::string& json_text, const
 }
 
 RobustnessBaseline load_robustness_baseline(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": robustness baseline file not found or unreadable");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_robustness_baseline(ss.str(), path);
+  return parse_robustness_baseline(io::read_file(path, "robustness baseline file"), path);
 }
 
 std::string find_robustness_baseline(const std::string& name_or_path) {

@@ -9,6 +9,7 @@
 
 #include "limoe/data/image_io.h"
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/json_text.h"
 
 namespace limoe::stages {
 namespace {
@@ -23,12 +24,7 @@ void for_each_jsonl_object(const std::string& path, F&& on_record) {
   for (int64_t n = 1; std::getline(in, line); ++n) {
     if (line.empty() || line.find_first_not_of(" \t\r") == std::string::npos) continue;
     const std::string where = path + ":" + std::to_string(n);
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(line);
-    } catch (const nlohmann::json::exception& e) {
-      throw std::runtime_error(where + ": not JSON: " + e.what());
-    }
+    const nlohmann::json j = io::parse_json(line, where);
     if (!j.is_object()) throw std::runtime_error(where + ": expected a JSON object per line");
     on_record(j, where);
   }

@@ -22,6 +22,7 @@
 #include "limoe/data/point_file.h"
 #include "limoe/data/splits.h"
 #include "limoe/io/atomic_file.h"
+#include "limoe/io/json_text.h"
 #include "stages/common/eval_record.h"
 #include "stages/eval/tta.h"
 
@@ -294,11 +295,7 @@ RobustnessRun evaluate_robustness(const LoadedSegmentor& model, const std::strin
   const fs::path manifest_path = fs::path(dir) / "corruptions.json";
   nlohmann::json m;
   if (fs::exists(manifest_path)) {
-    try {
-      m = nlohmann::json::parse(io::read_file(manifest_path.string()));
-    } catch (const nlohmann::json::exception& e) {
-      throw std::runtime_error(manifest_path.string() + ": invalid JSON: " + e.what());
-    }
+    m = io::read_json_file(manifest_path.string());
   } else {
     // A released Robo3D SemanticKITTI-C folder: <dir>/<corruption>/<severity>/{velodyne,labels}.
     nlohmann::json settings = nlohmann::json::array();

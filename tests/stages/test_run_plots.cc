@@ -85,7 +85,7 @@ TEST_CASE("plot: malformed logs name the file and line", "[plot]") {
   CHECK_THROWS_WITH(limoe::stages::read_run_curves(run.string()), Contains(run.string()) && Contains("metrics.jsonl"));
   const std::string m = (run / "metrics.jsonl").string();
   write_lines(m, "{\"step\": 1, \"lr\": 0.1, \"losses\": {\"loss\": 1}}\n{\"step\": 2, \"lr\": 0.1, \"losses\": {\"loss\": 1\n");
-  CHECK_THROWS_WITH(limoe::stages::read_run_curves(run.string()), Contains(m + ":2") && Contains("not JSON"));
+  CHECK_THROWS_WITH(limoe::stages::read_run_curves(run.string()), Contains(m + ":2") && Contains("invalid JSON"));
   write_lines(m, "{\"epoch\": 1}\n");
   CHECK_THROWS_WITH(limoe::stages::read_run_curves(run.string()), Contains(m + ":1") && Contains("step"));
   write_lines(m, "{\"step\": 1, \"lr\": \"fast\"}\n");
