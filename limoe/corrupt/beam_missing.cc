@@ -34,18 +34,13 @@ TrackedScan beam_missing_with(const data::Scan& scan, const BeamMissingParams& p
                               const CorruptionContext& context) {
   const std::vector<float> p = detail::points_buffer(scan, "beam_missing");
   const std::vector<int64_t> rings = detail::rings_of(scan, context);
-  std::vector<uint8_t> drop(static_cast<size_t>(params.last_beam + 1), 0);
-  for (int64_t b : beam_missing_draws(params, seed)) drop[static_cast<size_t>(b)] = 1;
+  const std::vector<uint8_t> drop = detail::beam_mask(beam_missing_draws(params, seed));
   std::vector<float> out;
   std::vector<int64_t> source;
   out.reserve(p.size());
   source.reserve(rings.size());
-  for (size_t i = 0; i < rings.size(); ++i) {
-    const int64_t r = rings[i];
-    if (r >= 0 && r < static_cast<int64_t>(drop.size()) && drop[static_cast<size_t>(r)]) continue;
-    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
-    source.push_back(static_cast<int64_t>(i));
-  }
+  for (size_t i = 0; i < rings.size(); ++i)
+    if (!detail::in_beam_mask(drop, rings[i])) detail::keep_point(p, i, out, source);
   const size_t m = source.size();
   return detail::assemble(scan, std::move(out), std::move(source), std::vector<uint8_t>(m, 0), context,
                           "beam_missing", &rings);

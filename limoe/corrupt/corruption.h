@@ -81,5 +81,27 @@ TrackedScan assemble(const data::Scan& input, std::vector<float> points, std::ve
                      std::vector<uint8_t> moved, const CorruptionContext& context, const char* corruption,
                      const std::vector<int64_t>* rings = nullptr);
 
+// Appends input point i (its 4 values in the flat buffer `p`) to `out`, and i to `source`: the
+// building blocks of assemble() for a corruption that keeps points unmoved.
+inline void keep_point(const std::vector<float>& p, size_t i, std::vector<float>& out, std::vector<int64_t>& source) {
+  out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
+  source.push_back(static_cast<int64_t>(i));
+}
+
+// mask[b] = 1 for every listed beam id b >= 0 (size: the largest id + 1).
+inline std::vector<uint8_t> beam_mask(const std::vector<int64_t>& beams) {
+  int64_t largest = -1;
+  for (int64_t b : beams) largest = b > largest ? b : largest;
+  std::vector<uint8_t> mask(static_cast<size_t>(largest + 1), 0);
+  for (int64_t b : beams)
+    if (b >= 0) mask[static_cast<size_t>(b)] = 1;
+  return mask;
+}
+
+// Whether ring `r` is in the mask (rings outside it, -1 included, are not).
+inline bool in_beam_mask(const std::vector<uint8_t>& mask, int64_t r) {
+  return r >= 0 && r < static_cast<int64_t>(mask.size()) && mask[static_cast<size_t>(r)];
+}
+
 }  // namespace detail
 }  // namespace limoe::corrupt

@@ -1,8 +1,6 @@
 // Cross-sensor: fixed beam lists (literal, as docs/formats.md asks) and scan[::2].
 #include "limoe/corrupt/cross_sensor.h"
 
-#include <algorithm>
-
 namespace limoe::corrupt {
 
 const std::vector<int64_t>& cross_sensor_beams(Benchmark benchmark, Severity severity) {
@@ -36,20 +34,13 @@ TrackedScan cross_sensor_with(const data::Scan& scan, const std::vector<int64_t>
                               const CorruptionContext& context) {
   const std::vector<float> p = detail::points_buffer(scan, "cross_sensor");
   const std::vector<int64_t> rings = detail::rings_of(scan, context);
-  int64_t max_beam = 0;
-  for (int64_t b : beams_removed) max_beam = std::max(max_beam, b);
-  std::vector<uint8_t> removed(static_cast<size_t>(max_beam + 1), 0);
-  for (int64_t b : beams_removed)
-    if (b >= 0) removed[static_cast<size_t>(b)] = 1;
+  const std::vector<uint8_t> removed = detail::beam_mask(beams_removed);
   std::vector<float> out;
   std::vector<int64_t> source;
   size_t kept = 0;  // position among the points that survive the beam deletion
   for (size_t i = 0; i < rings.size(); ++i) {
-    const int64_t r = rings[i];
-    if (r >= 0 && r <= max_beam && removed[static_cast<size_t>(r)]) continue;
-    if (kept++ % 2 != 0) continue;
-    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
-    source.push_back(static_cast<int64_t>(i));
+    if (detail::in_beam_mask(removed, rings[i])) continue;
+    if (kept++ % 2 == 0) detail::keep_point(p, i, out, source);
   }
   const size_t m = source.size();
   return detail::assemble(scan, std::move(out), std::move(source), std::vector<uint8_t>(m, 0), context,

@@ -45,11 +45,8 @@ TrackedScan incomplete_echo_with(const data::Scan& scan, const IncompleteEchoPar
   }
   std::vector<float> out;
   std::vector<int64_t> source;
-  for (size_t i = 0; i < n; ++i) {
-    if (drop[i]) continue;
-    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
-    source.push_back(static_cast<int64_t>(i));
-  }
+  for (size_t i = 0; i < n; ++i)
+    if (!drop[i]) detail::keep_point(p, i, out, source);
   const size_t m = source.size();
   return detail::assemble(scan, std::move(out), std::move(source), std::vector<uint8_t>(m, 0), context,
                           "incomplete_echo");

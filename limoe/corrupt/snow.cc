@@ -251,8 +251,7 @@ TrackedScan snow_with(const data::Scan& scan, const SnowParams& params, uint64_t
   out.reserve(p.size());
   for (size_t i = 0; i < n; ++i) {
     if (!keep[i]) continue;
-    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
-    source.push_back(static_cast<int64_t>(i));
+    detail::keep_point(p, i, out, source);
     out_moved.push_back(moved[i]);
   }
   return detail::assemble(scan, std::move(out), std::move(source), std::move(out_moved), context, "snow", &rings);

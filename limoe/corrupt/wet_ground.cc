@@ -66,10 +66,7 @@ TrackedScan wet_ground_with(const data::Scan& scan, const WetGroundParams& param
   std::vector<float> out;
   out.reserve(p.size());
   source.clear();
-  for (size_t i : other) {
-    out.insert(out.end(), p.begin() + static_cast<std::ptrdiff_t>(i * 4), p.begin() + static_cast<std::ptrdiff_t>(i * 4 + 4));
-    source.push_back(static_cast<int64_t>(i));
-  }
+  for (size_t i : other) detail::keep_point(p, i, out, source);
   for (size_t k = 0; k < g; ++k) {
     const double c = std::cos(theta[k]);
     const double rho = inten[k] / c / est.relative_output[k];      // ground reflectivity

@@ -58,9 +58,7 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
     if (p.has("image")) {
       auto im = p.object("image");
-      c.pairing.height = im.get<int64_t>("height", c.pairing.height);
-      c.pairing.width = im.get<int64_t>("width", c.pairing.width);
-      if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
+      read_image_size(im, c.pairing);
       im.finish();
     }
     c.augment_per_net = p.get<bool>("augment_per_net", c.augment_per_net);

@@ -71,4 +71,19 @@ class ValidationHook : public Hook {
   int64_t last_step_ = -1;
 };
 
+// The ValidationHook of a task that has val_data() and config().eval_every: each evaluation is
+// `evaluate_on_val(task, trainer, when)`, declared beside the task (found by argument lookup).
+template <typename TaskT>
+class TaskValidationHook : public ValidationHook {
+ public:
+  explicit TaskValidationHook(TaskT& task)
+      : ValidationHook(task.val_data() != nullptr, task.config().eval_every), task_(task) {}
+
+ private:
+  std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) override {
+    return evaluate_on_val(task_, t, when);
+  }
+  TaskT& task_;
+};
+
 }  // namespace limoe::stages

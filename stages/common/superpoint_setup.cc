@@ -46,6 +46,12 @@ void read_superpoint_keys(config::ConfigObject& p, double& temperature, losses::
   superpixel_cache = p.get<std::string>("superpixel_cache", superpixel_cache);
 }
 
+void read_image_size(config::ConfigObject& image, geometry::PairingOptions& pairing) {
+  pairing.height = image.get<int64_t>("height", pairing.height);
+  pairing.width = image.get<int64_t>("width", pairing.width);
+  if (pairing.height < 8 || pairing.width < 8) image.fail("height", "image size must be at least 8x8");
+}
+
 SuperpointTask::SuperpointTask(const DataSourceConfig& train, const std::string& cache_folder,
                                const geometry::PairingOptions& pairing)
     : data_(std::make_shared<DataSource>(train)),

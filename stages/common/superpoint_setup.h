@@ -27,6 +27,9 @@ geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj);
 // "superpixel_cache". Every argument's value on entry is the default of its key.
 void read_superpoint_keys(config::ConfigObject& section, double& temperature, losses::ContrastiveForm& form,
                           geometry::PairingOptions& pairing, std::string& superpixel_cache);
+// "height" and "width" of the section's "image" object (the network input size, at least 8x8)
+// into `pairing`; the caller reads the rest of `image` and calls finish().
+void read_image_size(config::ConfigObject& image, geometry::PairingOptions& pairing);
 
 // The Task base of stage 1 and CML: data.train and the cache of its SLIC segments at the network
 // image size of `pairing` (`cache_folder` "" = memory only).

@@ -50,12 +50,10 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
       p.fail("superflow", "only read with \"paradigm\": \"superflow\"");
     if (p.has("image")) {
       auto im = p.object("image");
-      c.pairing.height = im.get<int64_t>("height", c.pairing.height);
-      c.pairing.width = im.get<int64_t>("width", c.pairing.width);
+      read_image_size(im, c.pairing);
       c.image_flip = im.get<double>("flip", c.image_flip);
       c.pairing.mean = read_triple(im, "mean", c.pairing.mean);
       c.pairing.stddev = read_triple(im, "std", c.pairing.stddev);
-      if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
       if (!(c.image_flip >= 0 && c.image_flip <= 1)) im.fail("flip", "probability must be in [0, 1]");
       im.finish();
     }

@@ -235,11 +235,11 @@ SegmentationEval SegmentationTask::evaluate(SegmentationModelImpl& model, const 
   return e;
 }
 
-std::optional<nlohmann::json> SegmentationEvalHook::evaluate(Trainer& t, const std::string& when) {
+std::optional<nlohmann::json> evaluate_on_val(SegmentationTask& task, Trainer& t, const std::string& when) {
   auto* m = dynamic_cast<SegmentationModelImpl*>(&t.model());
   if (!m) return std::nullopt;
-  const SegmentationEval e = task_.evaluate(*m, *task_.val_data());
-  nlohmann::json record = write_eval_record(t, e.to_json(task_.class_names()), when, to_string(task_.config().mode));
+  const SegmentationEval e = task.evaluate(*m, *task.val_data());
+  nlohmann::json record = write_eval_record(t, e.to_json(task.class_names()), when, to_string(task.config().mode));
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.2f", record["miou"].get<double>());
   t.log("eval (" + when + ", step " + std::to_string(t.step()) + ") on " + std::to_string(e.scans) +

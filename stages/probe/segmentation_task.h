@@ -110,16 +110,11 @@ class SegmentationTask : public LabelledTask {
   std::map<int64_t, Cached> cache_;
 };
 
-// The hook that evaluates on data.val every `eval_every` epochs and at the end (lead rank),
-// writing <work_dir>/eval.json (the last evaluation) and <work_dir>/eval.jsonl (all of them).
-class SegmentationEvalHook : public ValidationHook {
- public:
-  explicit SegmentationEvalHook(SegmentationTask& task)
-      : ValidationHook(task.val_data() != nullptr, task.config().eval_every), task_(task) {}
+// One evaluation of the trainer's model on data.val: writes <work_dir>/eval.json (the last
+// evaluation) and appends to <work_dir>/eval.jsonl, logs the mIoU.
+std::optional<nlohmann::json> evaluate_on_val(SegmentationTask& task, Trainer& t, const std::string& when);
 
- private:
-  std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) override;
-  SegmentationTask& task_;
-};
+// The hook that runs it every `eval_every` epochs and at the end (lead rank).
+using SegmentationEvalHook = TaskValidationHook<SegmentationTask>;
 
 }  // namespace limoe::stages

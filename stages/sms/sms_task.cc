@@ -298,11 +298,11 @@ SmsEval SmsTask::evaluate(SmsModelImpl& model, const DataSource& source, analysi
   return e;
 }
 
-std::optional<nlohmann::json> SmsEvalHook::evaluate(Trainer& t, const std::string& when) {
+std::optional<nlohmann::json> evaluate_on_val(SmsTask& task, Trainer& t, const std::string& when) {
   SmsModelImpl& m = as_sms(t.model());
-  analysis::ExpertLoading by_class = task_.make_class_loading();
-  const SmsEval e = task_.evaluate(m, *task_.val_data(), &by_class);
-  const nlohmann::json j = write_eval_record(t, e.to_json(task_.class_names(), task_.config().net_names()), when, "sms");
+  analysis::ExpertLoading by_class = task.make_class_loading();
+  const SmsEval e = task.evaluate(m, *task.val_data(), &by_class);
+  const nlohmann::json j = write_eval_record(t, e.to_json(task.class_names(), task.config().net_names()), when, "sms");
   if (when == "end")
     analysis::write_loading(by_class, (std::filesystem::path(t.options().work_dir) / "loadings").string(), "sms_class",
                             "SMS expert loadings by class (eval gates on data.val)");

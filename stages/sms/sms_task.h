@@ -132,16 +132,11 @@ class SmsTask : public LabelledTask {
   std::vector<std::string> build_log_;
 };
 
-// Evaluates on data.val every `eval_every` epochs and at the end (lead rank): <work_dir>/eval.json
-// (last), eval.jsonl (all) and, at the end, loadings/sms_class.{csv,png}.
-class SmsEvalHook : public ValidationHook {
- public:
-  explicit SmsEvalHook(SmsTask& task)
-      : ValidationHook(task.val_data() != nullptr, task.config().eval_every), task_(task) {}
+// One evaluation of the trainer's model on data.val: <work_dir>/eval.json (last), eval.jsonl
+// (all) and, when `when` is "end", loadings/sms_class.{csv,png}.
+std::optional<nlohmann::json> evaluate_on_val(SmsTask& task, Trainer& t, const std::string& when);
 
- private:
-  std::optional<nlohmann::json> evaluate(Trainer& t, const std::string& when) override;
-  SmsTask& task_;
-};
+// The hook that runs it every `eval_every` epochs and at the end (lead rank).
+using SmsEvalHook = TaskValidationHook<SmsTask>;
 
 }  // namespace limoe::stages
