@@ -58,7 +58,6 @@ list(APPEND LIMOE_CORE_SOURCES
   data/synthetic/files.cc
   data/synthetic/geometry.cc
   data/synthetic/lidar.cc
-  data/synthetic/preview.cc
   data/synthetic/scene.cc
   data/synthetic/tracer.cc
   data/synthetic/world.cc

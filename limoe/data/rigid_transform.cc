@@ -20,8 +20,6 @@ Mat4 rigid_from_pose(const Vec3& t, const Quat& wxyz) {
   return {r[0], r[1], r[2], t[0], r[3], r[4], r[5], t[1], r[6], r[7], r[8], t[2], 0, 0, 0, 1};
 }
 
-Mat4 mat4_identity() { return {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}; }
-
 Mat4 mat4_mul(const Mat4& a, const Mat4& b) {
   Mat4 c{};
   for (int i = 0; i < 4; ++i)

@@ -17,7 +17,6 @@ Mat3 quaternion_to_rotation(const Quat& wxyz);
 // [R(q) t; 0 0 0 1]: maps points of the child frame into the parent frame (p' = R p + t).
 Mat4 rigid_from_pose(const Vec3& translation, const Quat& wxyz);
 
-Mat4 mat4_identity();
 Mat4 mat4_mul(const Mat4& a, const Mat4& b);
 // Inverse of a rigid transform [R t] -> [R^T, -R^T t] (exact, no general inversion).
 Mat4 rigid_inverse(const Mat4& m);

@@ -33,8 +33,4 @@ PixelPairs project_to_camera(const at::Tensor& points, const data::Camera& camer
   return out;
 }
 
-at::Tensor pixel_cols(const PixelPairs& pairs, const data::Camera& camera) {
-  return at::round(pairs.u).clamp(0, static_cast<double>(camera.width - 1)).to(at::kLong);
-}
-
 }  // namespace limoe::geometry

@@ -23,7 +23,4 @@ struct PixelPairs {
 PixelPairs project_to_camera(const at::Tensor& points, const data::Camera& camera, double min_depth = 1.0,
                              double margin = 1.0);
 
-// Integer pixel column of each pair: round(u), clamped into the image.
-at::Tensor pixel_cols(const PixelPairs& pairs, const data::Camera& camera);  // [M] int64
-
 }  // namespace limoe::geometry

@@ -34,7 +34,6 @@ TEST_CASE("project_to_camera lands hand-placed points on their pixels", "[geomet
   CHECK(pairs.u[1].item<double>() == Approx(80.0));
   CHECK(pairs.v[2].item<double>() == Approx(30.0));
   CHECK(pairs.depth[2].item<double>() == Approx(5.0));
-  CHECK(at::equal(limoe::geometry::pixel_cols(pairs, cam), at::tensor({100, 80, 100}, at::kLong)));
 }
 
 TEST_CASE("project_to_camera rejects bad shapes and cameras", "[geometry][errors]") {
