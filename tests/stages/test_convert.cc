@@ -91,25 +91,33 @@ TEST_CASE("convert: every key of every format's net has one upstream name", "[co
 }
 
 TEST_CASE("convert: mmdet3d names of a few keys, worked out from mmdetection3d's modules", "[convert]") {
-  const auto& f = conv::find_format("mmdet3d-minkunet34");
-  CHECK(conv::map_key(f.rules, "backbone.stem.1.norm.bn.running_var").upstream == "backbone.conv_input.1.net.1.running_var");
-  CHECK(conv::map_key(f.rules, "backbone.encoder.2.0.conv.weight").upstream == "backbone.encoder.2.0.net.0.kernel");
-  CHECK(conv::map_key(f.rules, "backbone.encoder.2.1.down_bn.bn.weight").upstream == "backbone.encoder.2.1.downsample.1.weight");
-  CHECK(conv::map_key(f.rules, "backbone.decoder.3.blocks.1.conv2.weight").upstream == "backbone.decoder.3.1.1.net.3.kernel");
-  CHECK(conv::map_key(f.rules, "backbone.decoder.0.up.norm.bn.bias").upstream == "backbone.decoder.0.0.net.1.bias");
-  CHECK(conv::map_key(f.rules, "backbone.head.weight").upstream == "decode_head.conv_seg.weight");
-  const auto& fr = conv::find_format("frnet");
-  CHECK(conv::map_key(fr.rules, "backbone.stem.2.bn.weight").upstream == "backbone.stem.7.weight");
-  CHECK(conv::map_key(fr.rules, "backbone.stages.3.0.downsample.conv.weight").upstream == "backbone.layer4.0.downsample.0.weight");
-  CHECK(conv::map_key(fr.rules, "backbone.attention.1.1.bn.running_mean").upstream == "backbone.attention_layers.1.4.running_mean");
-  CHECK(conv::map_key(fr.rules, "backbone.encoder_mlp.3.linear.bias").upstream == "voxel_encoder.ffe_layers.3.bias");
-  CHECK(conv::map_key(fr.rules, "backbone.encoder_mlp.1.bn.weight").upstream == "voxel_encoder.ffe_layers.1.1.weight");
-  CHECK(conv::map_key(fr.rules, "backbone.decode_head.4.weight").upstream == "decode_head.conv_seg.weight");
-  CHECK(conv::map_key(fr.rules, "backbone.frustum_heads.2.bias").upstream == "auxiliary_head.2.conv_seg.bias");
-  const auto& sl = conv::find_format("limoe-slidr");
-  CHECK(conv::map_key(sl.rules, "backbone.encoder.1.3.bn2.bn.weight").upstream == "backbone_3d.block2.2.norm2.weight");
-  CHECK(conv::map_key(sl.rules, "backbone.decoder.2.up.conv.weight").upstream == "backbone_3d.conv7.conv.kernel");
-  CHECK(conv::map_key(sl.rules, "head_3d.proj.weight").upstream == "head_3d.conv_seg.weight");
+  struct Row {
+    const char* format;
+    const char* ours;
+    const char* upstream;
+  };
+  const Row rows[] = {
+      {"mmdet3d-minkunet34", "backbone.stem.1.norm.bn.running_var", "backbone.conv_input.1.net.1.running_var"},
+      {"mmdet3d-minkunet34", "backbone.encoder.2.0.conv.weight", "backbone.encoder.2.0.net.0.kernel"},
+      {"mmdet3d-minkunet34", "backbone.encoder.2.1.down_bn.bn.weight", "backbone.encoder.2.1.downsample.1.weight"},
+      {"mmdet3d-minkunet34", "backbone.decoder.3.blocks.1.conv2.weight", "backbone.decoder.3.1.1.net.3.kernel"},
+      {"mmdet3d-minkunet34", "backbone.decoder.0.up.norm.bn.bias", "backbone.decoder.0.0.net.1.bias"},
+      {"mmdet3d-minkunet34", "backbone.head.weight", "decode_head.conv_seg.weight"},
+      {"frnet", "backbone.stem.2.bn.weight", "backbone.stem.7.weight"},
+      {"frnet", "backbone.stages.3.0.downsample.conv.weight", "backbone.layer4.0.downsample.0.weight"},
+      {"frnet", "backbone.attention.1.1.bn.running_mean", "backbone.attention_layers.1.4.running_mean"},
+      {"frnet", "backbone.encoder_mlp.3.linear.bias", "voxel_encoder.ffe_layers.3.bias"},
+      {"frnet", "backbone.encoder_mlp.1.bn.weight", "voxel_encoder.ffe_layers.1.1.weight"},
+      {"frnet", "backbone.decode_head.4.weight", "decode_head.conv_seg.weight"},
+      {"frnet", "backbone.frustum_heads.2.bias", "auxiliary_head.2.conv_seg.bias"},
+      {"limoe-slidr", "backbone.encoder.1.3.bn2.bn.weight", "backbone_3d.block2.2.norm2.weight"},
+      {"limoe-slidr", "backbone.decoder.2.up.conv.weight", "backbone_3d.conv7.conv.kernel"},
+      {"limoe-slidr", "head_3d.proj.weight", "head_3d.conv_seg.weight"},
+  };
+  for (const Row& r : rows) {
+    INFO(r.format << ": " << r.ours);
+    CHECK(conv::map_key(conv::find_format(r.format).rules, r.ours).upstream == r.upstream);
+  }
   CHECK_THROWS_WITH(conv::find_format("mmdet3d-pointnet"), Catch::Contains("mmdet3d-minkunet34"));
 }
 

@@ -49,18 +49,27 @@ void check_exported(const std::string& ckpt, const fs::path& dir, const std::str
   }
 }
 
+// Trains a `Task` on config `j` (its engine keys first, then read_stage(root)) in a fresh scratch
+// folder `name` and returns that folder.
+template <typename Task, typename ReadStage>
+fs::path trained_run(const nlohmann::json& j, const std::string& name, ReadStage read_stage) {
+  limoe::config::ConfigObject root(j, "", "test");
+  auto engine = st::EngineConfig::read(root);
+  auto cfg = read_stage(root);
+  root.finish();
+  Task task(cfg);
+  const fs::path dir = limoe::test::scratch_dir(name);
+  st::Trainer t(task, engine, limoe::test::quiet_run(dir, j));
+  t.train();
+  return dir;
+}
+
 }  // namespace
 
 TEST_CASE("export_model: an SMS checkpoint exports to the fused logits of load_segmentor", "[export][checkpoint]") {
   const nlohmann::json j = limoe::test::with_engine(limoe::test::tiny_sms_config({"range", "voxel", "point"}), 2, 0.01);
-  limoe::config::ConfigObject root(j, "", "test");
-  auto engine = st::EngineConfig::read(root);
-  auto cfg = st::SmsConfig::read(root);
-  root.finish();
-  st::SmsTask task(cfg);
-  const fs::path dir = limoe::test::scratch_dir("export_sms_ckpt");
-  st::Trainer t(task, engine, limoe::test::quiet_run(dir, j));
-  t.train();
+  const fs::path dir =
+      trained_run<st::SmsTask>(j, "export_sms_ckpt", [](limoe::config::ConfigObject& r) { return st::SmsConfig::read(r); });
   check_exported((dir / "checkpoints" / "last.ckpt").string(), dir, "sms");
 }
 
@@ -74,14 +83,9 @@ TEST_CASE("export_model: a probe checkpoint exports to its head's logits", "[exp
                       {"probe", {{"loss", {{"ce", 1.0}, {"lovasz", 0.0}}}}},
                       {"augment", limoe::test::no_augment()}};
   j = limoe::test::with_engine(j, 2, 0.01);
-  limoe::config::ConfigObject root(j, "", "test");
-  auto engine = st::EngineConfig::read(root);
-  auto cfg = st::SegmentationConfig::read(root, st::SegmentationMode::kLinearProbe);
-  root.finish();
-  st::SegmentationTask task(cfg);
-  const fs::path dir = limoe::test::scratch_dir("export_probe_ckpt");
-  st::Trainer t(task, engine, limoe::test::quiet_run(dir, j));
-  t.train();
+  const fs::path dir = trained_run<st::SegmentationTask>(j, "export_probe_ckpt", [](limoe::config::ConfigObject& r) {
+    return st::SegmentationConfig::read(r, st::SegmentationMode::kLinearProbe);
+  });
   check_exported((dir / "checkpoints" / "last.ckpt").string(), dir, "probe");
 }
 

@@ -52,6 +52,15 @@ const fs::path& synthetic_nuscenes_root() {
   return root;
 }
 
+// infer options writing a `format` submission of the dataset `input` into a fresh scratch folder `out_name`.
+limoe::stages::InferOptions submission_options(const fs::path& input, const std::string& out_name, const std::string& format) {
+  limoe::stages::InferOptions o;
+  o.input = input.string();
+  o.output = limoe::test::scratch_dir(out_name).string();
+  o.submission.format = format;
+  return o;
+}
+
 std::vector<char> submission_read_bytes(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::vector<char>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -63,11 +72,8 @@ TEST_CASE("infer --submission nuscenes: names, uint8 ids 1..16 = argmax through 
           "[stages][eval][submission]") {
   const auto model = submission_fake_model();
   const fs::path root = synthetic_nuscenes_root();
-  const fs::path out = limoe::test::scratch_dir("submission_nuscenes_out");
-  limoe::stages::InferOptions o;
-  o.input = root.string();
-  o.output = out.string();
-  o.submission.format = "nuscenes";
+  limoe::stages::InferOptions o = submission_options(root, "submission_nuscenes_out", "nuscenes");
+  const fs::path out = o.output;
   o.submission.split = "test";
   o.submission.class_map = limoe::test::source_path("configs/submission/synthetic_to_nuscenes.json").string();
   o.submission.use_camera = true;  // a non-default flag reaches the json
@@ -130,11 +136,8 @@ TEST_CASE("infer --submission nuscenes: names, uint8 ids 1..16 = argmax through 
 TEST_CASE("infer --submission: bad classes, map, layout and input name the file", "[stages][eval][submission]") {
   const auto model = submission_fake_model();
   const fs::path root = synthetic_nuscenes_root();
-  const fs::path out = limoe::test::scratch_dir("submission_errors_out");
-  limoe::stages::InferOptions o;
-  o.input = root.string();
-  o.output = out.string();
-  o.submission.format = "nuscenes";
+  limoe::stages::InferOptions o = submission_options(root, "submission_errors_out", "nuscenes");
+  const fs::path out = o.output;
   // 15 synthetic classes without a map: not the 16 nuScenes classes.
   CHECK_THROWS_WITH(limoe::stages::run_inference(model, o),
                     Catch::Contains("fake_synthetic.ckpt") && Catch::Contains("16 nuScenes classes"));
@@ -180,11 +183,8 @@ TEST_CASE("infer --submission semantickitti: sequences/SS/predictions/NNNNNN.lab
   const fs::path kitti = limoe::test::scratch_dir("submission_kitti_layout");
   limoe::data::write_kitti_layout(limoe::test::SmallWorld("kitti-like").azimuth_steps(120).options(), kitti.string(), 2,
                                   "08");
-  const fs::path out = limoe::test::scratch_dir("submission_kitti_out");
-  limoe::stages::InferOptions o;
-  o.input = kitti.string();
-  o.output = out.string();
-  o.submission.format = "semantickitti";
+  const limoe::stages::InferOptions o = submission_options(kitti, "submission_kitti_out", "semantickitti");
+  const fs::path out = o.output;
   limoe::stages::run_inference(model, o);
   for (const char* frame : {"000000", "000001"}) {
     INFO(frame);

@@ -50,6 +50,15 @@ void check_same_cameras(const Scan& read, const Scan& made) {
   }
 }
 
+// A scan read back from a layout equals the generated one: points, labels, rings and cameras.
+void check_same_scan(const Scan& read, const Scan& made) {
+  REQUIRE(read.num_points() == made.num_points());
+  CHECK(at::equal(read.points, made.points));
+  CHECK(at::equal(read.labels, made.labels));
+  CHECK(at::equal(read.ring, made.ring));
+  check_same_cameras(read, made);
+}
+
 }  // namespace
 
 TEST_CASE("synthetic KITTI layout reads back through KittiDataset", "[data][synthetic][kitti]") {
@@ -80,12 +89,9 @@ TEST_CASE("synthetic KITTI layout reads back through KittiDataset", "[data][synt
   for (size_t i = 0; i < ds.size(); ++i) {
     const Scan r = ds.get(i);
     const Scan m = world.generate(static_cast<int64_t>(i));
-    REQUIRE(r.num_points() == m.num_points());
-    CHECK(at::equal(r.points, m.points));
-    CHECK(at::equal(r.labels, m.labels));
-    // Ring by ring, top beam first, as the HDL-64E: Robo3D's ring recovery finds every ring.
-    CHECK(at::equal(r.ring, m.ring));
-    check_same_cameras(r, m);
+    // Rings included: the scan runs ring by ring, top beam first, as the HDL-64E, so Robo3D's ring
+    // recovery finds every ring.
+    check_same_scan(r, m);
     const auto a = limoe::test::mask_agreement(r.points, r.labels, r.cameras[0], r.cameras[0].lidar_to_cam);
     INFO("scan " << i << ": " << a.agree << " / " << a.projected);
     CHECK(a.projected > 5000);
@@ -128,13 +134,9 @@ TEST_CASE("synthetic nuScenes layout reads back through NuScenesDataset with a m
   for (size_t i = 0; i < ds.size(); ++i) {
     const Scan r = ds.get(i);
     const Scan m = world.generate(static_cast<int64_t>(i));
-    REQUIRE(r.num_points() == m.num_points());
-    CHECK(at::equal(r.points, m.points));
-    CHECK(at::equal(r.ring, m.ring));
-    CHECK(at::equal(r.labels, m.labels));
+    check_same_scan(r, m);
     REQUIRE(r.ego_pose.has_value());
     CHECK(max_abs_diff(*r.ego_pose, *m.ego_pose) < 1e-6);
-    check_same_cameras(r, m);
 
     const auto& keys = t.keyframes(ds.id(i));
     const auto& lidar = t.sample_data(keys.at("LIDAR_TOP"));

@@ -168,6 +168,17 @@ def build_kernel_map(x: SparseTensor, kernel_size: int, stride: int) -> Tuple[Ke
     return KernelMap(pairs, x.coords.shape[0], out_coords.shape[0]), out_coords
 
 
+def _gather_scatter(feats: torch.Tensor, kmap: KernelMap, kernel: torch.Tensor, transposed: bool,
+                    bias: Optional[torch.Tensor]) -> torch.Tensor:
+    """sum_k W_k over the kernel map's pairs: rows in -> out, or out -> in when transposed."""
+    out = feats.new_zeros(kmap.n_in if transposed else kmap.n_out, kernel.shape[-1])
+    for k, (in_rows, out_rows) in enumerate(kmap.pairs):
+        if in_rows.numel():
+            src, dst = (out_rows, in_rows) if transposed else (in_rows, out_rows)
+            out.index_add_(0, dst, feats[src].mm(kernel[k]))
+    return out if bias is None else out + bias
+
+
 def conv3d(x: SparseTensor, kernel: torch.Tensor, kernel_size: int, stride: int = 1,
            dilation: int = 1, transposed: bool = False,
            bias: Optional[torch.Tensor] = None) -> SparseTensor:
@@ -184,24 +195,12 @@ def conv3d(x: SparseTensor, kernel: torch.Tensor, kernel_size: int, stride: int 
             cache.kmaps[key] = kmap
             cache.kmaps[key].out_coords = out_coords
         kmap = cache.kmaps[key]
-        feats = x.feats.new_zeros(kmap.n_out, kernel.shape[-1])
-        for k, (in_rows, out_rows) in enumerate(kmap.pairs):
-            if in_rows.numel():
-                feats.index_add_(0, out_rows, x.feats[in_rows].mm(kernel[k]))
-        if bias is not None:
-            feats = feats + bias
         coords = x.coords if stride == 1 else kmap.out_coords
-        out = SparseTensor(feats, coords, x.stride * stride, cache)
+        out = SparseTensor(_gather_scatter(x.feats, kmap, kernel, False, bias), coords, x.stride * stride, cache)
     else:
         fine = x.stride // stride
         kmap = cache.kmaps[(fine, kernel_size, stride, dilation)]
-        feats = x.feats.new_zeros(kmap.n_in, kernel.shape[-1])
-        for k, (in_rows, out_rows) in enumerate(kmap.pairs):
-            if in_rows.numel():
-                feats.index_add_(0, in_rows, x.feats[out_rows].mm(kernel[k]))
-        if bias is not None:
-            feats = feats + bias
-        out = SparseTensor(feats, cache.cmaps[fine], fine, cache)
+        out = SparseTensor(_gather_scatter(x.feats, kmap, kernel, True, bias), cache.cmaps[fine], fine, cache)
     cache.cmaps.setdefault(out.stride, out.coords)
     return out
 
