@@ -171,23 +171,12 @@ RobustnessReport compute_robustness(const std::map<std::string, std::vector<doub
 }
 
 std::string robustness_to_json(const RobustnessReport& report) {
-  nlohmann::json j;
-  j["baseline"] = report.baseline;
-  j["clean"] = report.clean;
-  j["mCE"] = report.mce;
-  j["mRR"] = report.mrr;
-  j["complete"] = report.complete;
-  j["unit"] = "percent";
   nlohmann::json cs = nlohmann::json::object();
-  for (const auto& c : report.corruptions) {
-    nlohmann::json e;
-    e["mIoU"] = c.miou;
-    e["average"] = c.average;
-    e["CE"] = c.ce;
-    e["RR"] = c.rr;
-    cs[c.corruption] = e;
-  }
-  j["corruptions"] = cs;
+  for (const auto& c : report.corruptions)
+    cs[c.corruption] = {{"mIoU", c.miou}, {"average", c.average}, {"CE", c.ce}, {"RR", c.rr}};
+  const nlohmann::json j = {{"baseline", report.baseline}, {"clean", report.clean},       {"mCE", report.mce},
+                            {"mRR", report.mrr},           {"complete", report.complete}, {"unit", "percent"},
+                            {"corruptions", cs}};
   return j.dump(2) + "\n";
 }
 

@@ -51,8 +51,7 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     }
     model.finish();
   }
-  c.train_data = DataParts::read(root, ValData::kRefuse).train;
-  refuse_sweeps(c.train_data, "cml");
+  c.train_data = read_superpoint_train_data(root, ValData::kRefuse, "cml");
   if (root.has("cml")) {
     auto p = root.object("cml");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
@@ -65,7 +64,7 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     if (p.has("loadings")) c.loadings = analysis::LoadingBinning::read(p.object("loadings"));
     p.finish();
   }
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 

@@ -34,6 +34,10 @@ AugmentConfig AugmentConfig::read(config::ConfigObject obj) {
   return c;
 }
 
+AugmentConfig AugmentConfig::read_section(config::ConfigObject& root) {
+  return root.has("augment") ? read(root.object("augment")) : AugmentConfig{};
+}
+
 AugmentConfig AugmentConfig::none() {
   AugmentConfig c;
   c.flip_x = c.flip_y = 0.0;

@@ -19,6 +19,8 @@ struct AugmentConfig {
   std::array<double, 2> scale{0.95, 1.05};
 
   static AugmentConfig read(config::ConfigObject obj);
+  // The config's optional "augment" section: read() of it, or the defaults when it is absent.
+  static AugmentConfig read_section(config::ConfigObject& root);
   // No change at all (p = 0, angle 0, scale 1).
   static AugmentConfig none();
 };

@@ -46,6 +46,12 @@ void read_superpoint_keys(config::ConfigObject& p, double& temperature, losses::
   superpixel_cache = p.get<std::string>("superpixel_cache", superpixel_cache);
 }
 
+DataSourceConfig read_superpoint_train_data(config::ConfigObject& root, ValData val, const std::string& stage) {
+  DataSourceConfig train = DataParts::read(root, val).train;
+  refuse_sweeps(train, stage);
+  return train;
+}
+
 void read_image_size(config::ConfigObject& image, geometry::PairingOptions& pairing) {
   pairing.height = image.get<int64_t>("height", pairing.height);
   pairing.width = image.get<int64_t>("width", pairing.width);

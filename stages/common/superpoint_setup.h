@@ -27,6 +27,9 @@ geometry::SuperpixelOptions read_superpixel_options(config::ConfigObject obj);
 // "superpixel_cache". Every argument's value on entry is the default of its key.
 void read_superpoint_keys(config::ConfigObject& section, double& temperature, losses::ContrastiveForm& form,
                           geometry::PairingOptions& pairing, std::string& superpixel_cache);
+// data.train of stage 1 and CML (`stage` names it in errors): one sweep per scan (refuse_sweeps),
+// data.val as `val` says.
+DataSourceConfig read_superpoint_train_data(config::ConfigObject& root, ValData val, const std::string& stage);
 // "height" and "width" of the section's "image" object (the network input size, at least 8x8)
 // into `pairing`; the caller reads the rest of `image` and calls finish().
 void read_image_size(config::ConfigObject& image, geometry::PairingOptions& pairing);

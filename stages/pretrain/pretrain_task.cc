@@ -34,8 +34,7 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
   }
   // Stage 1 validates nothing (docs/upstream.md 1.3: no validation); a shared dataset base may still
   // name a val set for the later stages.
-  c.train_data = DataParts::read(root, ValData::kIgnore).train;
-  refuse_sweeps(c.train_data, "stage 1 (pretrain)");
+  c.train_data = read_superpoint_train_data(root, ValData::kIgnore, "stage 1 (pretrain)");
   if (root.has("pretrain")) {
     auto p = root.object("pretrain");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
@@ -59,7 +58,7 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
     }
     p.finish();
   }
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 

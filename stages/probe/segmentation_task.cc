@@ -60,7 +60,7 @@ SegmentationConfig SegmentationConfig::read(config::ConfigObject& root, Segmenta
   const std::string other = mode == SegmentationMode::kLinearProbe ? "finetune" : "probe";
   if (root.has(other))
     root.fail(other, "belongs to `limoe_train " + other + "`; this run is `" + section + "`");
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 

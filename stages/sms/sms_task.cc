@@ -116,7 +116,7 @@ SmsConfig SmsConfig::read(config::ConfigObject& root) {
     if (c.eval_every < 0) s.fail("eval_every", "must be >= 0");
     s.finish();
   }
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 
