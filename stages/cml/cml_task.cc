@@ -51,23 +51,20 @@ CmlConfig CmlConfig::read(config::ConfigObject& root) {
     }
     model.finish();
   }
-  c.train_data = DataParts::read(root, ValData::kRefuse).train;
-  refuse_sweeps(c.train_data, "cml");
+  c.train_data = read_superpoint_train_data(root, ValData::kRefuse, "cml");
   if (root.has("cml")) {
     auto p = root.object("cml");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
     if (p.has("image")) {
       auto im = p.object("image");
-      c.pairing.height = im.get<int64_t>("height", c.pairing.height);
-      c.pairing.width = im.get<int64_t>("width", c.pairing.width);
-      if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
+      read_image_size(im, c.pairing);
       im.finish();
     }
     c.augment_per_net = p.get<bool>("augment_per_net", c.augment_per_net);
     if (p.has("loadings")) c.loadings = analysis::LoadingBinning::read(p.object("loadings"));
     p.finish();
   }
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 

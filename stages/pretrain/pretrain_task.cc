@@ -34,8 +34,7 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
   }
   // Stage 1 validates nothing (docs/upstream.md 1.3: no validation); a shared dataset base may still
   // name a val set for the later stages.
-  c.train_data = DataParts::read(root, ValData::kIgnore).train;
-  refuse_sweeps(c.train_data, "stage 1 (pretrain)");
+  c.train_data = read_superpoint_train_data(root, ValData::kIgnore, "stage 1 (pretrain)");
   if (root.has("pretrain")) {
     auto p = root.object("pretrain");
     read_superpoint_keys(p, c.temperature, c.form, c.pairing, c.superpixel_cache);
@@ -50,18 +49,16 @@ PretrainConfig PretrainConfig::read(config::ConfigObject& root) {
       p.fail("superflow", "only read with \"paradigm\": \"superflow\"");
     if (p.has("image")) {
       auto im = p.object("image");
-      c.pairing.height = im.get<int64_t>("height", c.pairing.height);
-      c.pairing.width = im.get<int64_t>("width", c.pairing.width);
+      read_image_size(im, c.pairing);
       c.image_flip = im.get<double>("flip", c.image_flip);
       c.pairing.mean = read_triple(im, "mean", c.pairing.mean);
       c.pairing.stddev = read_triple(im, "std", c.pairing.stddev);
-      if (c.pairing.height < 8 || c.pairing.width < 8) im.fail("height", "image size must be at least 8x8");
       if (!(c.image_flip >= 0 && c.image_flip <= 1)) im.fail("flip", "probability must be in [0, 1]");
       im.finish();
     }
     p.finish();
   }
-  c.augment = root.has("augment") ? AugmentConfig::read(root.object("augment")) : AugmentConfig{};
+  c.augment = AugmentConfig::read_section(root);
   return c;
 }
 
