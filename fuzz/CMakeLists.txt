@@ -48,11 +48,14 @@ limoe_fuzz_library(readers_pth
   ${LIMOE_ROOT}/limoe/io/pth/pth_file.cc
   ${LIMOE_ROOT}/limoe/io/pth/pth_fuzz.cc
   ${LIMOE_ROOT}/limoe/io/pth/zip_directory.cc
-  ${LIMOE_ROOT}/limoe/io/pth/torch_archive_check.cc)
+  ${LIMOE_ROOT}/limoe/io/pth/torch_archive_check.cc
+  ${LIMOE_ROOT}/limoe/io/pth/script_object.cc)
 limoe_fuzz_library(readers_checkpoint
   ${LIMOE_ROOT}/limoe/io/atomic_file.cc
-  ${LIMOE_ROOT}/stages/engine/checkpoint.cc)
-# The checkpoint reader checks the torch archive with the pth pickle VM first.
+  ${LIMOE_ROOT}/stages/engine/checkpoint.cc
+  ${LIMOE_ROOT}/stages/engine/checkpoint_reader.cc
+  ${LIMOE_ROOT}/stages/engine/optimizer_state.cc)
+# The checkpoint reader reads the torch archive with the pth zip reader and pickle VM.
 target_link_libraries(readers_checkpoint PUBLIC readers_pth)
 
 function(limoe_fuzz_target name library)

@@ -109,6 +109,7 @@ list(APPEND LIMOE_CORE_SOURCES
   io/pth/unpickler.cc
   io/pth/zip_directory.cc
   io/pth/torch_archive_check.cc
+  io/pth/script_object.cc
 )
 
 add_library(limoe_core STATIC ${LIMOE_CORE_SOURCES})

@@ -9,6 +9,8 @@ list(APPEND LIMOE_STAGES_SOURCES
   engine/optimizer.cc
   engine/one_cycle.cc
   engine/checkpoint.cc
+  engine/checkpoint_reader.cc
+  engine/optimizer_state.cc
   engine/init_from.cc
   common/augment.cc
   engine/data_loader.cc

@@ -1,5 +1,6 @@
-// Checkpoint I/O: a torch archive (zip) inside a small envelope whose length and checksum turn a
-// truncated or corrupt file into a clear error instead of a zip-reader failure or a crash.
+// Checkpoint I/O: a torch archive (zip, written by LibTorch's OutputArchive) inside a small envelope
+// whose length and checksum turn a truncated or corrupt file into a clear error; read back by our
+// own bounded reader (checkpoint_reader.h), never by LibTorch's.
 #include "stages/engine/checkpoint.h"
 
 #include <cstring>
@@ -11,8 +12,9 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
-#include "limoe/io/pth/torch_archive_check.h"
+#include "stages/engine/checkpoint_reader.h"
 #include "stages/engine/key_list.h"
+#include "stages/engine/optimizer_state.h"
 
 namespace limoe::stages {
 namespace {
@@ -51,11 +53,6 @@ torch::Tensor bytes_to_tensor(const std::string& bytes) {
   auto t = torch::empty({static_cast<int64_t>(bytes.size())}, torch::kUInt8);
   if (!bytes.empty()) std::memcpy(t.data_ptr<uint8_t>(), bytes.data(), bytes.size());
   return t;
-}
-
-std::string tensor_to_bytes(const torch::Tensor& t) {
-  auto c = t.contiguous();
-  return std::string(reinterpret_cast<const char*>(c.data_ptr<uint8_t>()), static_cast<size_t>(c.numel()));
 }
 
 }  // namespace
@@ -133,53 +130,8 @@ Checkpoint load_checkpoint(const std::string& path) {
   if (checksum(payload, length) != sum)
     throw std::runtime_error(path + ": corrupt checkpoint (checksum mismatch)");
   // The checksum only proves the bytes are the ones written; a file written wrong (or made to
-  // match) must still not reach LibTorch's unpickler, which trusts every length in the pickle.
-  io::pth::check_torch_archive(payload, length, path);
-
-  Checkpoint c;
-  std::string field = "payload";
-  try {
-    torch::serialize::InputArchive archive;
-    archive.load_from(payload, length);
-    c10::IValue v;
-    auto read = [&](const std::string& key) -> c10::IValue& {
-      field = key;
-      archive.read(key, v);
-      return v;
-    };
-    read("step");
-    c.step = v.toInt();
-    read("epoch");
-    c.epoch = v.toInt();
-    read("config");
-    c.config = v.toStringRef();
-    read("model");
-    for (const auto& e : v.toGenericDict()) c.model.emplace_back(e.key().toStringRef(), e.value().toTensor());
-    // A fresh tensor per read: InputArchive::read set_()s into a defined tensor.
-    torch::Tensor opt_bytes;
-    field = "optimizer";
-    archive.read("optimizer", opt_bytes, /*is_buffer=*/true);
-    c.optimizer = tensor_to_bytes(opt_bytes);
-    read("scheduler");
-    c.scheduler = nlohmann::json::parse(v.toStringRef());
-    read("extra");
-    c.extra = nlohmann::json::parse(v.toStringRef());
-    read("torch_rng");
-    for (const auto& r : v.toTensorList()) c.torch_rng.push_back(r);
-    field = "rng_state";
-    torch::Tensor t;
-    archive.read("rng_state", t, /*is_buffer=*/true);
-    if (t.numel() != 4 || t.scalar_type() != torch::kInt64) throw std::runtime_error("expected 4 int64 values");
-    std::memcpy(c.rng_state.data(), t.contiguous().data_ptr<int64_t>(), sizeof(c.rng_state));
-    read("data_seed");
-    const int64_t seed_bits = v.toInt();
-    std::memcpy(&c.data_seed, &seed_bits, 8);
-  } catch (const c10::Error& e) {
-    throw std::runtime_error(path + ": unreadable checkpoint field \"" + field + "\": " + e.what_without_backtrace());
-  } catch (const std::exception& e) {
-    throw std::runtime_error(path + ": unreadable checkpoint field \"" + field + "\": " + e.what());
-  }
-  return c;
+  // match) is read by our own bounded reader, which never compiles the archive's TorchScript.
+  return read_checkpoint_payload(payload, length, path, kVersion);
 }
 
 StateDict module_state(const torch::nn::Module& module) {
@@ -235,29 +187,9 @@ std::string optimizer_state(torch::optim::Optimizer& optimizer) {
 
 void load_optimizer_state(torch::optim::Optimizer& optimizer, const std::string& bytes, const std::string& source) {
   if (bytes.empty()) throw std::runtime_error(source + ": checkpoint holds no optimizer state");
-  io::pth::check_torch_archive(bytes.data(), bytes.size(), source + " (optimizer state)");
-  try {
-    torch::serialize::InputArchive archive;
-    archive.load_from(bytes.data(), bytes.size());
-    optimizer.load(archive);
-  } catch (const c10::Error& e) {
-    throw std::runtime_error(source + ": optimizer state does not fit this optimizer (param groups differ?): " +
-                             e.what_without_backtrace());
-  }
-  // torch checks group counts and sizes only; a reshaped parameter would load silently.
-  for (const auto& group : optimizer.param_groups()) {
-    for (const auto& p : group.params()) {
-      auto it = optimizer.state().find(c10::guts::to_string(p.unsafeGetTensorImpl()));
-      if (it == optimizer.state().end()) continue;
-      auto* s = dynamic_cast<torch::optim::AdamWParamState*>(it->second.get());
-      if (s && s->exp_avg().defined() && s->exp_avg().sizes() != p.sizes()) {
-        std::ostringstream msg;
-        msg << source << ": optimizer state does not fit this optimizer (moment of shape " << s->exp_avg().sizes()
-            << " for a parameter of shape " << p.sizes() << ")";
-        throw std::runtime_error(msg.str());
-      }
-    }
-  }
+  auto* adamw = dynamic_cast<torch::optim::AdamW*>(&optimizer);
+  if (!adamw) throw std::runtime_error(source + ": optimizer state can only be restored into AdamW (optimizer.h)");
+  restore_adamw_state(*adamw, bytes, source);
 }
 
 torch::Tensor torch_rng_state() {

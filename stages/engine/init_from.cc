@@ -7,27 +7,11 @@
 #include <stdexcept>
 
 #include "limoe/io/atomic_file.h"
-#include "limoe/io/pth/torch_archive_check.h"
+#include "stages/engine/checkpoint_reader.h"
 #include "stages/engine/key_list.h"
 #include "limoe/io/strings.h"
 
 namespace limoe::stages {
-namespace {
-
-void flatten_archive(torch::serialize::InputArchive& archive, const std::string& prefix, StateDict& out) {
-  for (const auto& key : archive.keys()) {
-    torch::Tensor t;
-    if (archive.try_read(key, t, /*is_buffer=*/false) || archive.try_read(key, t, /*is_buffer=*/true)) {
-      out.emplace_back(prefix + key, t.detach());
-      continue;
-    }
-    torch::serialize::InputArchive child;
-    if (archive.try_read(key, child)) flatten_archive(child, prefix + key + ".", out);
-    // Other attributes (e.g. the "training" flag) carry no weights.
-  }
-}
-
-}  // namespace
 
 InitFromConfig InitFromConfig::read(config::ConfigObject obj) {
   InitFromConfig c;
@@ -68,15 +52,8 @@ StateDict read_model_weights(const std::string& path) {
   const std::string bytes = io::read_file(path);
   if (bytes.size() < 4 || bytes[0] != 'P' || bytes[1] != 'K')
     throw std::runtime_error(path + ": neither a LiMoE checkpoint nor a torch archive");
-  io::pth::check_torch_archive(bytes.data(), bytes.size(), path);  // before LibTorch's unpickler
-  StateDict out;
-  try {
-    torch::serialize::InputArchive archive;
-    archive.load_from(bytes.data(), bytes.size());
-    flatten_archive(archive, "", out);
-  } catch (const c10::Error& e) {
-    throw std::runtime_error(path + ": unreadable torch archive: " + e.what_without_backtrace());
-  }
+  // Our own bounded reader: LibTorch's would compile the archive's TorchScript source.
+  const StateDict out = read_module_archive(bytes.data(), bytes.size(), path);
   if (out.empty()) throw std::runtime_error(path + ": the torch archive holds no tensors");
   return out;
 }

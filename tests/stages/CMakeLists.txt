@@ -7,7 +7,9 @@ list(APPEND LIMOE_STAGES_TEST_SOURCES
   engine_fixtures.cc
   test_optimizer.cc
   test_one_cycle.cc
+  checkpoint_bytes.cc
   test_checkpoint.cc
+  test_checkpoint_reader.cc
   test_augment.cc
   test_data_loader.cc
   test_trainer.cc

@@ -7,6 +7,7 @@
 #include "stages/engine/checkpoint.h"
 #include "stages/engine/init_from.h"
 #include "stages/engine/optimizer.h"
+#include "tests/stages/checkpoint_bytes.h"
 #include "tests/support/fixtures.h"
 
 // Catch after torch: c10 pulls in glog, whose CHECK would replace Catch's (tests/README.md).
@@ -27,6 +28,7 @@ using limoe::stages::optimizer_state;
 using limoe::stages::read_model_weights;
 using limoe::stages::save_checkpoint;
 using limoe::stages::torch_rng_state;
+using limoe::test::checkpoint_envelope;
 
 struct SrcNetImpl : torch::nn::Module {
   SrcNetImpl() {
@@ -78,28 +80,6 @@ std::string with_huge_string_length(std::string bytes, const std::string& text) 
   REQUIRE(bytes[at - 5] == 'X');  // BINUNICODE
   bytes.replace(at - 4, 4, std::string("\x00\x00\x00\x40", 4));
   return bytes;
-}
-
-// The checkpoint envelope around `payload` as checkpoint.h documents it, with the FNV-1a
-// checksum over little-endian 64-bit words and then the tail bytes.
-std::string checkpoint_envelope(const std::string& payload) {
-  uint64_t h = 0xcbf29ce484222325ULL;
-  size_t i = 0;
-  for (; i + 8 <= payload.size(); i += 8) {
-    uint64_t w = 0;
-    for (int b = 7; b >= 0; --b) w = (w << 8) | static_cast<unsigned char>(payload[i + b]);
-    h = (h ^ w) * 0x100000001b3ULL;
-  }
-  for (; i < payload.size(); ++i) h = (h ^ static_cast<unsigned char>(payload[i])) * 0x100000001b3ULL;
-  std::string out = "LIMOECKP";
-  auto put = [&](uint64_t v, int n) {
-    for (int b = 0; b < n; ++b) out += static_cast<char>((v >> (8 * b)) & 0xFF);
-  };
-  put(1, 4);
-  put(0, 4);
-  put(payload.size(), 8);
-  put(h, 8);
-  return out + payload;
 }
 
 }  // namespace

@@ -1,6 +1,10 @@
-// check_torch_archive: the zip directory and local headers against the bytes, then the archive's
-// pickles through our own bounded VM, with storages viewed in place (never copied).
+// check_torch_archive / read_torch_archive: the zip directory and local headers against the
+// bytes, then the archive's pickles through our own bounded VM, with storages viewed in place
+// (the check) or copied (the reader). Entries other than the pickles and their storages (code/,
+// the TorchScript source) are located, never read.
 #include "limoe/io/pth/torch_archive_check.h"
+
+#include <c10/core/CPUAllocator.h>
 
 #include <cstring>
 #include <map>
@@ -55,17 +59,23 @@ std::map<std::string, ArchiveRecord> locate_records(const uint8_t* data, size_t 
   return out;
 }
 
-// The stored bytes of a record as a storage, not copied: it is only looked at (sizes, bounds)
-// while the check runs.
-c10::Storage record_storage(const ArchiveRecord& r) {
+// The stored bytes of a record as a storage: viewed in place (only looked at while the check
+// runs) or copied (the values outlive the archive's bytes).
+c10::Storage record_storage(const ArchiveRecord& r, bool copy) {
+  const auto n = static_cast<size_t>(r.entry->uncompressed);
+  if (copy) {
+    c10::Storage s(c10::Storage::use_byte_size_t(), n, c10::GetCPUAllocator(), false);
+    if (n) std::memcpy(s.data(), r.bytes, n);
+    return s;
+  }
   c10::DataPtr ptr(const_cast<uint8_t*>(r.bytes), c10::Device(c10::kCPU));
-  return c10::Storage(c10::Storage::use_byte_size_t(), static_cast<size_t>(r.entry->uncompressed), std::move(ptr),
-                      nullptr, false);
+  return c10::Storage(c10::Storage::use_byte_size_t(), n, std::move(ptr), nullptr, false);
 }
 
 // Runs one pickle of the archive; its persistent ids must name stored records under `folder`.
-void check_pickle(const ArchiveRecord& pickle, const std::string& top, const std::string& folder,
-                  const std::map<std::string, ArchiveRecord>& records, const PickleLimits& limits) {
+PickleValue run_pickle(const ArchiveRecord& pickle, const std::string& top, const std::string& folder,
+                       const std::map<std::string, ArchiveRecord>& records, const PickleLimits& limits,
+                       bool copy_storages) {
   std::unordered_map<std::string, PickleValue> seen;  // storage key -> its tensor
   auto load_storage = [&](const PickleValue& pid) -> PickleValue {
     const StorageId id = parse_storage_id(pid);
@@ -78,16 +88,16 @@ void check_pickle(const ArchiveRecord& pickle, const std::string& top, const std
     const auto r = records.find(rec);
     if (r == records.end()) throw PthError("storage record " + rec + " is missing from the archive");
     if (r->second.entry->method != 0) throw PthError("storage record " + rec + " is compressed (torch stores them)");
-    PickleValue v = PickleValue::tensor(storage_tensor(id, record_storage(r->second), rec));
+    PickleValue v = PickleValue::tensor(storage_tensor(id, record_storage(r->second, copy_storages), rec));
     seen.emplace(id.key, v);
     return v;
   };
-  unpickle(pickle.bytes, static_cast<size_t>(pickle.entry->uncompressed), load_storage, limits);
+  return unpickle(pickle.bytes, static_cast<size_t>(pickle.entry->uncompressed), load_storage, limits);
 }
 
-}  // namespace
-
-void check_torch_archive(const void* data, size_t size, const std::string& name, const ArchiveCheckLimits& limits) {
+// check_torch_archive and read_torch_archive: the same checks, the values kept or dropped.
+TorchArchiveValues walk_torch_archive(const void* data, size_t size, const std::string& name,
+                                      const ArchiveCheckLimits& limits, bool copy_storages) {
   const auto* bytes = static_cast<const uint8_t*>(data);
   auto bad = [&](const std::string& problem) { throw PthError(name + ": malformed torch archive: " + problem); };
   if (size < 4 || std::memcmp(bytes, "PK\x03\x04", 4) != 0) bad("no zip header");
@@ -106,6 +116,7 @@ void check_torch_archive(const void* data, size_t size, const std::string& name,
     bad(e.what());
   }
   if (!records.count(top + "/data.pkl")) bad("no data.pkl in the archive");
+  TorchArchiveValues out;
   for (const char* archive : {"data", "constants"}) {
     const std::string pkl = std::string(archive) + ".pkl";
     const auto it = records.find(top + "/" + pkl);
@@ -115,11 +126,24 @@ void check_torch_archive(const void* data, size_t size, const std::string& name,
       bad(pkl + " holds " + std::to_string(it->second.entry->uncompressed) + " bytes, more than the limit of " +
           std::to_string(limits.max_pickle_bytes));
     try {
-      check_pickle(it->second, top, archive, records, limits.pickle);
+      PickleValue v = run_pickle(it->second, top, archive, records, limits.pickle, copy_storages);
+      (std::string(archive) == "data" ? out.data : out.constants) = std::move(v);
     } catch (const PthError& e) {
       bad(pkl + " " + e.what());
     }
   }
+  return out;
+}
+
+}  // namespace
+
+void check_torch_archive(const void* data, size_t size, const std::string& name, const ArchiveCheckLimits& limits) {
+  walk_torch_archive(data, size, name, limits, /*copy_storages=*/false);
+}
+
+TorchArchiveValues read_torch_archive(const void* data, size_t size, const std::string& name,
+                                      const ArchiveCheckLimits& limits) {
+  return walk_torch_archive(data, size, name, limits, /*copy_storages=*/true);
 }
 
 }  // namespace limoe::io::pth

@@ -1,7 +1,9 @@
 // A bounded look at a torch archive (torch::save / torch.jit.save / torch.save zip) held in
-// memory, before LibTorch's own reader sees it: LibTorch's unpickler trusts the lengths in the
-// pickle (a 3 kB file claiming a 1 GB string makes it allocate and zero 1 GB) and its error texts
-// name no file. Not for: reading values (pth_file.h reads torch.save files; InputArchive ours).
+// memory, and the values of its pickles read by the same path: LibTorch's own reader trusts the
+// lengths in the pickle (a 3 kB file claiming a 1 GB string makes it allocate and zero 1 GB),
+// compiles the archive's TorchScript source (code/, where a changed byte can crash its type
+// parser) and names no file in its errors. Not for: torch.save files with their byteorder and
+// legacy checks (pth_file.h), mapping values onto modules (stages/engine/checkpoint_reader.h).
 #pragma once
 
 #include <cstddef>
@@ -30,5 +32,18 @@ struct ArchiveCheckLimits {
 // constants/<key>) entry that holds the storage's bytes. Reads nothing outside [data, data+size)
 // and copies no storage.
 void check_torch_archive(const void* data, size_t size, const std::string& name, const ArchiveCheckLimits& limits = {});
+
+// What a torch archive's pickles hold: data.pkl's root and constants.pkl's (None when absent).
+// TorchScript objects (a torch::serialize::OutputArchive's modules) are placeholder objects whose
+// BUILD state is the dict of their attributes; every tensor owns a copy of its storage's bytes,
+// so the values outlive `data`.
+struct TorchArchiveValues {
+  PickleValue data;
+  PickleValue constants;
+};
+// Reads after exactly the checks check_torch_archive makes, with its messages; the code/ entries
+// (TorchScript source) are never read, compiled or run, so a garbled one does not matter.
+TorchArchiveValues read_torch_archive(const void* data, size_t size, const std::string& name,
+                                      const ArchiveCheckLimits& limits = {});
 
 }  // namespace limoe::io::pth

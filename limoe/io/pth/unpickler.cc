@@ -421,6 +421,18 @@ PickleValue Vm::call(const PickleValue& callable, const PickleValue& args, int d
     if (a.size() < 3) fail(qn + " needs 3 or more arguments");
     return call(a[0], a[2], depth + 1);
   }
+  // TorchScript archives (torch.jit.save, torch::serialize::OutputArchive) tag typed containers:
+  // restore_type_tag(dict_or_list, "Dict[str, Tensor]") and build_{tensor,int,double,bool}list(list)
+  // hand back their first argument; the type text is only a hint for the TorchScript compiler.
+  if (m == "torch.jit._pickle" && n == "restore_type_tag") {
+    if (a.size() != 2 || !a[1].is_string()) fail(qn + " called with " + args.describe());
+    return a[0];
+  }
+  if (m == "torch.jit._pickle" &&
+      (n == "build_tensorlist" || n == "build_intlist" || n == "build_doublelist" || n == "build_boollist")) {
+    if (a.size() != 1 || a[0].kind() != PickleKind::kList) fail(qn + " called with " + args.describe());
+    return a[0];
+  }
   if (m == "copyreg" && n == "_reconstructor" && !a.empty() && a[0].kind() == PickleKind::kGlobal)
     return PickleValue::object(a[0].module(), a[0].name(), ObjectCtor::kReduce, args);
   return PickleValue::object(m, n, ObjectCtor::kReduce, args);

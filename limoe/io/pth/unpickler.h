@@ -43,7 +43,8 @@ at::Tensor storage_tensor(const StorageId& id, const c10::Storage& storage, cons
 
 // Runs the pickle in data[0, size) and returns the value at STOP. Known globals become values
 // (collections.OrderedDict, set/frozenset, _codecs.encode bytes, torch._utils._rebuild_tensor_v2
-// / _rebuild_tensor / _rebuild_parameter(_with_state), torch._tensor._rebuild_from_type(_v2));
+// / _rebuild_tensor / _rebuild_parameter(_with_state), torch._tensor._rebuild_from_type(_v2),
+// TorchScript's torch.jit._pickle.restore_type_tag / build_{tensor,int,double,bool}list);
 // every other global becomes a placeholder object or a kGlobal reference. Throws PthError
 // "offset N (OPCODE): problem" on any malformed input or exceeded limit.
 PickleValue unpickle(const uint8_t* data, size_t size, const PersistentLoader& load_persistent,

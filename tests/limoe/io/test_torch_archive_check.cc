@@ -164,3 +164,56 @@ TEST_CASE("malformed torch archives give one error naming the file and the probl
     CHECK_THAT(archive_check_error(moved), named && Contains("zip entry archive/data/0: no local header"));
   }
 }
+
+TEST_CASE("read_torch_archive gives an OutputArchive's values with tensors that outlive the bytes",
+          "[io][pth][archive_check]") {
+  const at::Tensor w = at::arange(6, at::kFloat).reshape({2, 3});
+  const at::Tensor big = at::arange(3, at::kLong).mul(int64_t{1} << 40);
+  pth::TorchArchiveValues values;
+  {
+    torch::serialize::OutputArchive archive;
+    archive.write("step", c10::IValue(int64_t{-7}));
+    archive.write("name", c10::IValue(std::string("r\xc3\xa9sum\xc3\xa9")));
+    c10::Dict<std::string, at::Tensor> model;
+    model.insert("w", w);
+    model.insert("b", at::ones({2}, at::kHalf));
+    archive.write("model", c10::IValue(model));  // restore_type_tag(dict, 'Dict[str, Tensor]')
+    c10::List<at::Tensor> tensors({big, w});
+    archive.write("tensors", c10::IValue(tensors));  // build_tensorlist
+    archive.write("ints", c10::IValue(c10::List<int64_t>({3, -1})));  // build_intlist
+    archive.write("reals", c10::IValue(c10::List<double>({0.5, -2.0})));  // build_doublelist
+    archive.write("buffer", at::arange(5, at::kByte), /*is_buffer=*/true);
+    std::ostringstream os;
+    archive.save_to(os);
+    std::string bytes = os.str();
+    values = pth::read_torch_archive(bytes.data(), bytes.size(), "values.pt");
+    std::fill(bytes.begin(), bytes.end(), '\0');  // the values must not view these bytes
+  }
+  const pth::PickleValue& root = values.data;
+  REQUIRE(root.kind() == pth::PickleKind::kObject);
+  const pth::PickleValue& attrs = root.as_object().state;
+  REQUIRE(attrs.is_dict());
+  CHECK(attrs.find("step")->as_int() == -7);
+  CHECK(attrs.find("name")->as_string() == "r\xc3\xa9sum\xc3\xa9");
+  const pth::PickleValue& model = *attrs.find("model");
+  REQUIRE(model.is_dict());
+  REQUIRE(model.entries().size() == 2);
+  CHECK(model.entries()[0].first.as_string() == "w");
+  CHECK(model.entries()[0].second.as_tensor().equal(w));
+  CHECK(model.entries()[1].second.as_tensor().scalar_type() == at::kHalf);
+  const pth::PickleValue& tensors = *attrs.find("tensors");
+  REQUIRE(tensors.kind() == pth::PickleKind::kList);
+  REQUIRE(tensors.items().size() == 2);
+  CHECK(tensors.items()[0].as_tensor().equal(big));
+  CHECK(tensors.items()[1].as_tensor().equal(w));
+  const pth::PickleValue& ints = *attrs.find("ints");
+  REQUIRE(ints.kind() == pth::PickleKind::kList);
+  CHECK(ints.items()[1].as_int() == -1);
+  CHECK(attrs.find("reals")->items()[0].as_double() == 0.5);
+  CHECK(attrs.find("buffer")->as_tensor().equal(at::arange(5, at::kByte)));
+  CHECK(values.constants.kind() == pth::PickleKind::kTuple);  // constants.pkl: ()
+  // A malformed archive gets check_torch_archive's message.
+  const std::string junk = archive_of({{"data.pkl", pickle2("\xff.")}});
+  CHECK_THROWS_WITH(pth::read_torch_archive(junk.data(), junk.size(), "junk.pt"),
+                    Catch::StartsWith("junk.pt: malformed torch archive: data.pkl offset 2"));
+}
