@@ -182,6 +182,13 @@ void Trainer::setup() {
 void Trainer::resume_from(const std::string& path) {
   const Checkpoint c = load_checkpoint(path);
   const auto& sch = c.scheduler;
+  // The reader checked that scheduler and extra are JSON objects; their members are ours to check.
+  if (sch.contains("total_steps") && !sch["total_steps"].is_number_integer())
+    throw std::runtime_error(path + ": unreadable checkpoint field \"scheduler\": total_steps is a " +
+                             std::string(sch["total_steps"].type_name()) + ", not an integer");
+  if (c.extra.contains("elapsed_s") && !c.extra["elapsed_s"].is_number())
+    throw std::runtime_error(path + ": unreadable checkpoint field \"extra\": elapsed_s is a " +
+                             std::string(c.extra["elapsed_s"].type_name()) + ", not a number");
   if (sch.contains("total_steps") && sch["total_steps"].get<int64_t>() != total_steps_)
     throw std::runtime_error(path + ": cannot resume: the checkpoint's schedule has " +
                              std::to_string(sch["total_steps"].get<int64_t>()) + " total steps, this config gives " +

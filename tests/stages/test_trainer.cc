@@ -211,6 +211,19 @@ TEST_CASE("Resume refuses a changed schedule or seed, naming the file", "[stages
   auto reseeded = cfg;
   reseeded.train.seed = 99;
   CHECK_THROWS_WITH(Trainer(task, reseeded, opts).train(), Catch::Contains("seed"));
+  // Members of the schedule and extra facts of another type: named, not a raw nlohmann message.
+  auto mistyped = limoe::stages::load_checkpoint(last);
+  mistyped.scheduler["total_steps"] = "4";
+  const std::string bad_schedule = (dir / "bad_schedule.ckpt").string();
+  limoe::stages::save_checkpoint(bad_schedule, mistyped);
+  opts.resume = bad_schedule;
+  CHECK_THROWS_WITH(Trainer(task, cfg, opts).train(),
+                    Catch::StartsWith(bad_schedule + ": unreadable checkpoint field \"scheduler\": total_steps is a string"));
+  mistyped.scheduler["total_steps"] = 4;
+  mistyped.extra["elapsed_s"] = nullptr;
+  limoe::stages::save_checkpoint(bad_schedule, mistyped);
+  CHECK_THROWS_WITH(Trainer(task, cfg, opts).train(),
+                    Catch::StartsWith(bad_schedule + ": unreadable checkpoint field \"extra\": elapsed_s is a null"));
   opts.resume = (dir / "nope.ckpt").string();
   CHECK_THROWS_WITH(Trainer(task, cfg, opts).train(), Catch::Contains("nope.ckpt: --resume: no such checkpoint"));
 }
