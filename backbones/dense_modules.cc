@@ -27,6 +27,14 @@ at::Tensor activate_(at::Tensor& x, Act act) {
   return x;
 }
 
+at::Tensor linear_inference(torch::nn::LinearImpl& linear, const std::vector<at::Tensor>& parts) {
+  const bool bf16 = linear.weight.scalar_type() == at::kBFloat16;
+  std::vector<at::Tensor> in;
+  for (const at::Tensor& x : parts) in.push_back(bf16 || x.scalar_type() == at::kFloat ? x : x.to(at::kFloat));
+  return ops::dense_linear(in, linear.weight,
+                           linear.bias.defined() ? c10::optional<at::Tensor>(linear.bias) : c10::nullopt);
+}
+
 bool inference_mode(const torch::nn::Module& m) {
   return !m.is_training() && !at::GradMode::is_enabled();
 }
@@ -79,11 +87,7 @@ at::Tensor PointLayerImpl::forward(const at::Tensor& x, ForwardStats* stats) { r
 at::Tensor PointLayerImpl::forward_parts(const std::vector<at::Tensor>& parts, ForwardStats* stats) {
   const at::Tensor& w = linear->weight;
   if (inference_mode(*this)) {
-    std::vector<at::Tensor> in;
-    for (const at::Tensor& x : parts)  // an fp32 layer reads fp32; a bf16 one rounds inside the op
-      in.push_back(w.scalar_type() == at::kBFloat16 || x.scalar_type() == at::kFloat ? x : x.to(at::kFloat));
-    at::Tensor y = ops::dense_linear(in, w, linear->bias.defined() ? c10::optional<at::Tensor>(linear->bias)
-                                                                   : c10::nullopt);
+    at::Tensor y = linear_inference(*linear, parts);
     if (stats) stats->multiply_adds += y.numel() * linear->options.in_features();
     if (bn) batch_norm_eval_(y, *bn);  // y is the op's fresh float32 output
     return relu ? torch::relu_(y) : y;

@@ -57,6 +57,11 @@ at::Tensor activate(const at::Tensor& x, Act act);
 // In place on x (inference only: x must be a fresh tensor nobody else holds).
 at::Tensor activate_(at::Tensor& x, Act act);
 
+// `linear` on the column concatenation of `parts` in inference, on ops::dense_linear: a bf16
+// layer takes fp32 or bf16 parts (rounded inside the op), an fp32 one gets fp32 parts; float32
+// result. Shared by FRNet's point layers and SPVCNN's point MLPs.
+at::Tensor linear_inference(torch::nn::LinearImpl& linear, const std::vector<at::Tensor>& parts);
+
 // Eval mode with autograd off: layers may then work in place on their own fresh outputs. Why:
 // every fresh activation map costs page faults here (docs/toolchain.md trap 9), and FRNet's maps are
 // tens of MiB each.

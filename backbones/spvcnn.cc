@@ -7,7 +7,6 @@
 
 #include "backbones/dense_modules.h"
 #include "limoe/config/config.h"
-#include "ops/dense_linear.h"
 #include "ops/devoxelize.h"
 #include "ops/scatter_reduce.h"
 
@@ -72,9 +71,7 @@ at::Tensor point_mlp_inference(torch::nn::SequentialImpl& mlp, const at::Tensor&
   auto* lin = mlp.ptr(0)->as<torch::nn::Linear>();
   auto* bn = mlp.ptr(1)->as<torch::nn::BatchNorm1d>();
   TORCH_CHECK(lin && bn && mlp.size() == 3, "SPVCNN: a point MLP must be Linear, BatchNorm1d, ReLU");
-  const bool bf16 = lin->weight.scalar_type() == at::kBFloat16;
-  at::Tensor y = ops::dense_linear({bf16 || x.scalar_type() == at::kFloat ? x : x.to(at::kFloat)}, lin->weight,
-                                   lin->bias.defined() ? c10::optional<at::Tensor>(lin->bias) : c10::nullopt);
+  at::Tensor y = linear_inference(*lin, {x});
   batch_norm_eval_(y, *bn);
   return torch::relu_(y);
 }

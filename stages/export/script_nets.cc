@@ -331,16 +331,24 @@ struct PointVars {
   std::string inverse;          // point -> stride-1 voxel, for the points branch
 };
 
+// backbones::linear_inference: limoe.dense_linear on the parts (float32 result); an fp32 layer's
+// parts are made float32 first, as natively.
+std::string emit_linear_inference(ScriptWriter& w, torch::nn::LinearImpl& linear, const std::vector<std::string>& parts,
+                                  const std::string& prefix) {
+  const bool bf16 = linear.weight.scalar_type() == at::kBFloat16;
+  std::string list;
+  for (const auto& x : parts) list += (list.empty() ? "" : ", ") + (bf16 ? x : as_float(w, x));
+  return w.assign("h", "ops.limoe.dense_linear([" + list + "], " + w.weight(linear.weight, prefix + ".weight") + ", " +
+                           w.weight(linear.bias, prefix + ".bias") + ")");
+}
+
 std::string emit_seq_mlp(ScriptWriter& w, torch::nn::Module& mlp, const std::string& x,
                          const std::string& prefix) {
   std::string h = x;
   for (auto& [name, c] : children(mlp)) {
     const std::string p = prefix + "." + name;
-    if (auto* lin = dynamic_cast<torch::nn::LinearImpl*>(c.get())) {  // as point_mlp_inference: dense_linear
-      const std::string x_in = lin->weight.scalar_type() == at::kBFloat16 ? h : as_float(w, h);
-      h = w.assign("h", "ops.limoe.dense_linear([" + x_in + "], " + w.weight(lin->weight, p + ".weight") + ", " +
-                            w.weight(lin->bias, p + ".bias") + ")");
-    } else if (auto* bn = dynamic_cast<torch::nn::BatchNorm1dImpl*>(c.get())) h = emit_bn(w, *bn, h, p);
+    if (auto* lin = dynamic_cast<torch::nn::LinearImpl*>(c.get())) h = emit_linear_inference(w, *lin, {h}, p);
+    else if (auto* bn = dynamic_cast<torch::nn::BatchNorm1dImpl*>(c.get())) h = emit_bn(w, *bn, h, p);
     else if (dynamic_cast<torch::nn::ReLUImpl*>(c.get())) h = w.assign("h", "torch.relu(" + h + ")");
     else unsupported("a point-MLP layer of type " + c->name(), p);
   }
@@ -474,12 +482,7 @@ std::string emit_basic_block2d(ScriptWriter& w, bb::BasicBlock2dImpl& b, const s
 // PointLayerImpl::forward_parts in inference: limoe.dense_linear on the parts (float32 result).
 std::string emit_point_layer_parts(ScriptWriter& w, bb::PointLayerImpl& p, const std::vector<std::string>& parts,
                                    const std::string& prefix) {
-  const bool bf16 = p.linear->weight.scalar_type() == at::kBFloat16;
-  std::string list;
-  for (const auto& x : parts) list += (list.empty() ? "" : ", ") + (bf16 ? x : as_float(w, x));
-  const std::string wt = w.weight(p.linear->weight, prefix + ".linear.weight");
-  const std::string bs = w.weight(p.linear->bias, prefix + ".linear.bias");
-  std::string y = w.assign("h", "ops.limoe.dense_linear([" + list + "], " + wt + ", " + bs + ")");
+  std::string y = emit_linear_inference(w, *p.linear, parts, prefix + ".linear");
   if (p.bn) y = emit_bn(w, *p.bn, y, prefix + ".bn");
   if (p.relu) y = w.assign("h", "torch.relu(" + y + ")");
   return y;
